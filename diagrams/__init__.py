@@ -1,0 +1,1 @@
+"""Scenario schemas, diagram builders, experiments, metrics and the CLI."""

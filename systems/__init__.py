@@ -1,0 +1,1 @@
+"""LeafSystems of intentsim, one per module, each over a pure-numpy core."""
