@@ -1,0 +1,263 @@
+"""The prosthesis diagram: source -> tracker -> prefilter -> [estimator] -> estimate ports.
+
+:func:`build_prosthesis_diagram` takes a :class:`ProsthesisScenario` and returns
+a built diagram with named exported ports and loggers; :func:`simulate_prosthesis`
+runs it and returns the logs as arrays. Parts are chosen by the scenario's
+tagged unions, so a new estimator or prefilter drops in without touching the
+wiring below: add its schema to ``prosthesis_scenario`` and a factory to
+:data:`ESTIMATOR_FACTORIES` (or :data:`PREFILTER_FACTORIES`).
+
+Exported ports: ``true_palm``, ``measured_palm``, ``measurement_valid``,
+``filtered_palm``, ``intended_item``, ``true_time_to_arrive`` and, with an
+estimator, ``item_probabilities``, ``predicted_item``, ``time_to_arrive``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink, ZeroOrderHold
+
+from intentsim.diagrams import prosthesis_scenario as ps
+from intentsim.systems import reach_kinematics
+from intentsim.systems.causal_fir_filter import CausalFirFilter
+from intentsim.systems.depth_hand_tracker import DepthHandTracker
+from intentsim.systems.reaching_human import ReachingHuman
+from intentsim.systems.scene import Scene
+from intentsim.systems.trajectory_replay import TrajectoryReplay
+
+#: Offsets within a camera frame: the camera samples at 0, the prefilter runs 1 ms
+#: later and the estimator 2 ms later, so one frame flows through the whole chain
+#: within its own period (each stage reads the previous one's fresh output).
+PREFILTER_OFFSET = 0.001
+ESTIMATOR_OFFSET = 0.002
+#: A periodic logger publishes before the discrete updates of its own tick, so the
+#: row it records at frame k+1's tick holds frame k's results.
+FRAME_LOG_DELAY = 1
+
+
+@dataclasses.dataclass
+class ProsthesisDiagram:
+    """A built prosthesis diagram and what a runner needs to drive and read it."""
+
+    diagram: Diagram
+    scenario: ps.ProsthesisScenario
+    scene: Scene
+    source: ReachingHuman | TrajectoryReplay
+    tracker: DepthHandTracker | None
+    estimator: object | None
+    loggers: dict[str, VectorLogSink]
+    end_time: float
+    period: float
+
+
+def _make_prefilter(config, period: float):
+    if isinstance(config, ps.MovingAverage):
+        return CausalFirFilter.moving_average(config.window, period=period,
+                                              offset=PREFILTER_OFFSET)
+    if isinstance(config, ps.SavitzkyGolay):
+        return CausalFirFilter.savitzky_golay(config.window, config.order, period=period,
+                                              offset=PREFILTER_OFFSET)
+    return None
+
+
+def _make_particle_filter(config: ps.ParticleFilter, scene: Scene, period: float, seed: int):
+    from intentsim.systems.intent_particle_filter import IntentParticleFilter
+
+    params = ps.ParticleFilterParams(**dataclasses.asdict(config))
+    return IntentParticleFilter(scene, params, period=period, offset=ESTIMATOR_OFFSET,
+                                seed=seed)
+
+
+def _make_hmm_bank(config: ps.HmmBank, scene: Scene, period: float, seed: int):
+    from intentsim.models import model_path
+    from intentsim.systems.hmm_bank import load_bank
+    from intentsim.systems.hmm_classifier import HmmClassifier
+
+    path = config.model or model_path("prosthesis_hmm.npz")
+    bank = load_bank(path, scene=scene)
+    return HmmClassifier(bank, period=period, offset=ESTIMATOR_OFFSET,
+                         undecided_steps=config.undecided_steps)
+
+
+#: Estimator schema type -> factory(config, scene, period, seed) -> LeafSystem.
+ESTIMATOR_FACTORIES: dict[type, Callable] = {
+    ps.ParticleFilter: _make_particle_filter,
+    ps.HmmBank: _make_hmm_bank,
+}
+
+
+def build_prosthesis_diagram(scenario: ps.ProsthesisScenario, *, scene: Scene | None = None,
+                             replay_data=None, meshcat=None,
+                             scenario_dir: Path | None = None) -> ProsthesisDiagram:
+    """Build the scenario's diagram.
+
+    ``scene`` overrides the scenario's scene file; ``replay_data`` (a
+    ``(times, positions, label, t_arrive, true_positions)`` tuple) overrides a
+    ``!Replay`` source's file, for callers that already hold the dataset in
+    memory; ``meshcat`` adds the visualiser.
+    """
+    if scene is None:
+        scene = ps.resolve_scene(scenario.scene, scenario_dir)
+    period = scenario.tracker.period
+    builder = DiagramBuilder()
+    loggers: dict[str, VectorLogSink] = {}
+
+    def log(port, name, sample=False):
+        # A periodic logger at t_k sees the state before the updates at t_k: the whole
+        # chain's results for frame k-1 (see FRAME_LOG_DELAY). Continuous signals
+        # (ground truth) are sampled at the frame time first, so every row is one frame.
+        if sample:
+            hold = builder.AddNamedSystem(f"sample_{name}", ZeroOrderHold(period, port.size()))
+            builder.Connect(port, hold.get_input_port())
+            port = hold.get_output_port()
+        loggers[name] = LogVectorOutput(port, builder, period)
+        loggers[name].set_name(f"log_{name}")
+
+    tracker = None
+    if isinstance(scenario.source, ps.Replay):
+        if replay_data is None:
+            from intentsim.diagrams.prosthesis_dataset import load_reach_dataset
+
+            replay_data = load_reach_dataset(scenario.source.dataset).replay_data(
+                scenario.source.reach)
+        times, positions, label, t_arrive, true_positions = replay_data
+        if not 0 <= label < scene.num_items:
+            raise ValueError(f"replayed label {label} out of range for {scene.num_items} items")
+        source = builder.AddNamedSystem("replay", TrajectoryReplay(
+            times, positions, intended_item=label, t_arrive=t_arrive,
+            true_positions=true_positions, period=period))
+        true_palm = source.GetOutputPort("true_position")
+        measured = source.GetOutputPort("measured_position")
+        valid = source.GetOutputPort("measurement_valid")
+        end_time = float(times[-1])
+    else:
+        config = scenario.source
+        source = builder.AddNamedSystem("human", ReachingHuman(
+            scene, config.population, seed=scenario.seed, subject=config.subject,
+            reach_index=config.reach_index, intended_item=config.intended_item,
+            retract=config.retract))
+        tracker = builder.AddNamedSystem("tracker", DepthHandTracker(
+            scenario.tracker, seed=scenario.seed))
+        builder.Connect(source.GetOutputPort("palm_position"), tracker.get_input_port(0))
+        true_palm = source.GetOutputPort("palm_position")
+        measured = tracker.GetOutputPort("measured_position")
+        valid = tracker.GetOutputPort("measurement_valid")
+        plan = reach_kinematics.sample_plan(
+            scene, config.intended_item, scenario.seed, config.subject, config.reach_index,
+            config.population, config.retract)
+        end_time = reach_kinematics.end_time(plan)
+    if scenario.duration > 0:
+        end_time = scenario.duration
+
+    prefilter = _make_prefilter(scenario.prefilter, period)
+    filtered, filtered_valid = measured, valid
+    if prefilter is not None:
+        builder.AddNamedSystem("prefilter", prefilter)
+        builder.Connect(measured, prefilter.GetInputPort("measurement"))
+        builder.Connect(valid, prefilter.GetInputPort("measurement_valid"))
+        filtered = prefilter.GetOutputPort("filtered")
+        filtered_valid = prefilter.GetOutputPort("measurement_valid")
+
+    for port, name, sample in [
+            (true_palm, "true_palm", True), (measured, "measured_palm", False),
+            (valid, "measurement_valid", False), (filtered, "filtered_palm", False),
+            (source.GetOutputPort("intended_item"), "intended_item", True),
+            (source.GetOutputPort("time_to_arrive"), "true_time_to_arrive", True)]:
+        builder.ExportOutput(port, name)
+        log(port, name, sample)
+
+    estimator = None
+    factory = ESTIMATOR_FACTORIES.get(type(scenario.estimator))
+    if factory is not None:
+        estimator = builder.AddNamedSystem(
+            "estimator", factory(scenario.estimator, scene, period, scenario.seed))
+        builder.Connect(filtered, estimator.GetInputPort("measurement"))
+        builder.Connect(filtered_valid, estimator.GetInputPort("measurement_valid"))
+        for name in ("item_probabilities", "predicted_item", "time_to_arrive"):
+            builder.ExportOutput(estimator.GetOutputPort(name), name)
+            log(estimator.GetOutputPort(name), name)
+
+    if meshcat is not None:
+        _add_visualizer(builder, meshcat, scene, period, true_palm, measured, source, estimator)
+
+    diagram = builder.Build()
+    diagram.set_name("prosthesis")
+    return ProsthesisDiagram(diagram, scenario, scene, source, tracker, estimator, loggers,
+                             end_time, period)
+
+
+def _add_visualizer(builder, meshcat, scene, period, true_palm, measured, source, estimator):
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from intentsim.systems.prosthesis_visualizer import ProsthesisVisualizer
+
+    has_particles = estimator is not None and estimator.HasOutputPort("particles")
+    num_particles = estimator.GetOutputPort("particles").size() // 3 if has_particles else 0
+    viz = builder.AddNamedSystem("visualizer", ProsthesisVisualizer(
+        meshcat, scene, num_particles, period=period))
+    builder.Connect(true_palm, viz.GetInputPort("true_palm"))
+    builder.Connect(measured, viz.GetInputPort("measured_palm"))
+    builder.Connect(source.GetOutputPort("intended_item"), viz.GetInputPort("intended_item"))
+    builder.Connect(source.GetOutputPort("time_to_arrive"),
+                    viz.GetInputPort("true_time_to_arrive"))
+    if estimator is not None:
+        for name in ("item_probabilities", "predicted_item", "time_to_arrive"):
+            builder.Connect(estimator.GetOutputPort(name), viz.GetInputPort(name))
+        if has_particles:
+            builder.Connect(estimator.GetOutputPort("particles"), viz.GetInputPort("particles"))
+            builder.Connect(estimator.GetOutputPort("particle_weights"),
+                            viz.GetInputPort("particle_weights"))
+    else:  # no estimate: uniform probabilities, no decision, no time to arrive
+        k = scene.num_items
+        for name, value in [("item_probabilities", np.full(k, 1.0 / k)),
+                            ("predicted_item", [-1.0]), ("time_to_arrive", [-1.0])]:
+            constant = builder.AddSystem(ConstantVectorSource(value))
+            builder.Connect(constant.get_output_port(), viz.GetInputPort(name))
+
+
+@dataclasses.dataclass
+class ProsthesisRun:
+    """Logged signals of one run, one row per camera frame.
+
+    ``times[k]`` is frame k's sample time; row k holds the measurement of that
+    frame, the estimate made from it, and the ground truth at that time.
+    """
+
+    times: np.ndarray
+    signals: dict[str, np.ndarray]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.signals[name]
+
+
+def simulate_prosthesis(built: ProsthesisDiagram, *, context=None, end_time: float | None = None,
+                        simulator: Simulator | None = None) -> ProsthesisRun:
+    """Run a built diagram from ``context`` (default: a fresh one) and return its logs."""
+    diagram = built.diagram
+    simulator = simulator or Simulator(diagram, context or diagram.CreateDefaultContext())
+    root = simulator.get_mutable_context()
+    for logger in built.loggers.values():
+        logger.FindMutableLog(root).Clear()
+    simulator.Initialize()
+    end_time = built.end_time if end_time is None else end_time
+    start = root.get_time()
+    # Frame k is logged at the next tick (FRAME_LOG_DELAY): run one tick past the end.
+    frames = int(np.floor((end_time - start) / built.period + 1e-9)) + 1
+    simulator.AdvanceTo(start + frames * built.period + 1e-9)
+    logs = {name: logger.FindLog(root) for name, logger in built.loggers.items()}
+    first = next(iter(logs.values()))
+    signals = {name: log.data().T[1:frames + 1].copy() for name, log in logs.items()}
+    for name in ("intended_item", "predicted_item"):
+        if name in signals:
+            signals[name] = signals[name][:, 0].astype(int)
+    for name in ("measurement_valid", "true_time_to_arrive", "time_to_arrive"):
+        if name in signals:
+            signals[name] = signals[name][:, 0]
+    times = first.sample_times()[1:frames + 1] - built.period
+    return ProsthesisRun(times, signals)

@@ -1,0 +1,129 @@
+"""Schema of a prosthesis scenario file (read with :func:`load_prosthesis_scenario`).
+
+Example (every key optional; a misspelt key is an error)::
+
+    scene: prosthesis_scene.yaml        # a path, or a scene shipped in intentsim.models
+    seed: 0
+    source: !ReachingHuman {subject: 3, reach_index: 5, intended_item: 2}
+    # source: !Replay {dataset: reaches.npz, reach: 17}
+    tracker: {frame_rate: 30.0, latency: 0.066, noise_std: [0.004, 0.006, 0.004]}
+    prefilter: !MovingAverage {window: 10}   # or !SavitzkyGolay {order: 1}, !NoPrefilter {}
+    estimator: !ParticleFilter {num_particles: 100}   # or !HmmBank {model: ...}, !NoEstimator {}
+    meshcat: false
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Union
+
+from intentsim.diagrams.scenario_io import load_scenario
+from intentsim.models import model_path
+from intentsim.systems.particle_filter_core import ParticleFilterParams
+from intentsim.systems.reach_kinematics import ReachingParams
+from intentsim.systems.scene import Scene, load_scene
+from intentsim.systems.tracker_model import TrackerParams
+
+
+@dataclasses.dataclass
+class ReachingHuman:
+    """Source: the synthetic subject (:class:`intentsim.systems.reaching_human.ReachingHuman`)."""
+
+    subject: int = 0
+    reach_index: int = 0
+    intended_item: int = 0
+    retract: bool = False
+    population: ReachingParams = dataclasses.field(default_factory=ReachingParams)
+
+
+@dataclasses.dataclass
+class Replay:
+    """Source: reach ``reach`` of a reach dataset file, replayed (tracker bypassed)."""
+
+    dataset: str = ""
+    reach: int = 0
+
+
+@dataclasses.dataclass
+class MovingAverage:
+    """The paper's prefilter."""
+
+    window: int = 10
+
+
+@dataclasses.dataclass
+class SavitzkyGolay:
+    """Lower-lag causal prefilter: endpoint least-squares polynomial fit."""
+
+    window: int = 10
+    order: int = 1
+
+
+@dataclasses.dataclass
+class NoPrefilter:
+    """Feed the tracker output to the estimator unfiltered."""
+
+
+@dataclasses.dataclass
+class ParticleFilter(ParticleFilterParams):
+    """Estimator: the paper's particle filter (every field of ParticleFilterParams)."""
+
+
+@dataclasses.dataclass
+class HmmBank:
+    """Estimator: a bank of per-item Gaussian HMMs (the paper's baseline).
+
+    ``model`` is a path to a model file, or empty for the model shipped for the
+    default scene. ``undecided_steps`` frames pass before the first decision
+    (T + Q = 25 matches the particle filter, for a fair comparison).
+    """
+
+    model: str = ""
+    undecided_steps: int = 25
+
+
+@dataclasses.dataclass
+class NoEstimator:
+    """The world alone: source, tracker and prefilter."""
+
+
+Source = Union[ReachingHuman, Replay]
+Prefilter = Union[MovingAverage, SavitzkyGolay, NoPrefilter]
+Estimator = Union[ParticleFilter, HmmBank, NoEstimator]
+
+
+@dataclasses.dataclass
+class ProsthesisScenario:
+    scene: str = "prosthesis_scene.yaml"
+    seed: int = 0
+    source: Source = dataclasses.field(default_factory=ReachingHuman)
+    tracker: TrackerParams = dataclasses.field(default_factory=TrackerParams)
+    prefilter: Prefilter = dataclasses.field(default_factory=MovingAverage)
+    estimator: Estimator = dataclasses.field(default_factory=ParticleFilter)
+    #: Simulated time (s); 0 runs until the reach ends (arrival, or back at rest).
+    duration: float = 0.0
+    #: Add the Meshcat visualiser (a diagram without it runs headless).
+    meshcat: bool = False
+
+
+def load_prosthesis_scenario(path: str | Path | None = None,
+                             text: str | None = None) -> ProsthesisScenario:
+    """Read a scenario file (or YAML text); no file gives the defaults."""
+    if path is None and text is None:
+        return ProsthesisScenario()
+    return load_scenario(ProsthesisScenario, path=path, text=text)
+
+
+def resolve_scene(name: str, relative_to: Path | None = None) -> Scene:
+    """A scene from a path, or by the name of a scene shipped in ``intentsim.models``."""
+    candidates = [Path(name)]
+    if relative_to is not None:
+        candidates.insert(0, relative_to / name)
+    for candidate in candidates:
+        if candidate.is_file():
+            return load_scene(candidate)
+    try:
+        return load_scene(model_path(name))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"scene {name!r}: no such file") from None

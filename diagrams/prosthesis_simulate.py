@@ -1,0 +1,78 @@
+"""``intentsim simulate prosthesis``: run one reach through the prosthesis diagram."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from intentsim.diagrams import prosthesis_scenario as ps
+from intentsim.diagrams.prosthesis import build_prosthesis_diagram, simulate_prosthesis
+
+HELP = "simulate one reach (source -> tracker -> prefilter -> estimator) and print it"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenario", type=Path, help="scenario YAML (default: built-in defaults)")
+    parser.add_argument("--html", type=Path, help="record Meshcat and write a playback HTML file")
+    parser.add_argument("--realtime", action="store_true",
+                        help="serve Meshcat live and run at real-time rate")
+    parser.add_argument("--every", type=int, default=5, help="print every N-th frame (5)")
+
+
+def format_run(run, scene, every: int = 5) -> str:
+    """A readable table of one run: truth against the estimate, frame by frame."""
+    names = scene.item_names
+    has_estimate = "predicted_item" in run.signals
+    header = f"{'t (s)':>6} {'true palm (m)':>22} {'measured (m)':>22} {'ok':>2} {'tta':>5}"
+    if has_estimate:
+        header += f" | {'predicted':>9} {'p':>5} {'tta est':>7}"
+    lines = [header]
+    frames = list(range(0, len(run.times), max(every, 1)))
+    if frames[-1] != len(run.times) - 1:
+        frames.append(len(run.times) - 1)
+    for k in frames:
+        true, meas = run["true_palm"][k], run["measured_palm"][k]
+        line = (f"{run.times[k]:6.3f} {true[0]:7.3f}{true[1]:7.3f}{true[2]:7.3f}"
+                f"   {meas[0]:7.3f}{meas[1]:7.3f}{meas[2]:7.3f}  "
+                f"{'y' if run['measurement_valid'][k] > 0.5 else 'n':>2} "
+                f"{run['true_time_to_arrive'][k]:5.2f}")
+        if has_estimate:
+            item = int(run["predicted_item"][k])
+            p = run["item_probabilities"][k]
+            tta = run["time_to_arrive"][k]
+            label = names[item] if item >= 0 else "none"
+            line += (f" | {label:>9} {p[item] if item >= 0 else p.max():5.2f} "
+                     f"{tta if tta >= 0 else float('nan'):7.2f}")
+        lines.append(line)
+    truth = names[int(run["intended_item"][0])]
+    lines.append(f"intended item: {truth}; reach duration {run.times[-1]:.2f} s, "
+                 f"{len(run.times)} frames, "
+                 f"{int(np.sum(run['measurement_valid'] < 0.5))} dropped")
+    if has_estimate:
+        final = int(run["predicted_item"][-1])
+        lines.append(f"final prediction: {names[final] if final >= 0 else 'none'} "
+                     f"({'correct' if names[final] == truth else 'wrong'})")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = ps.load_prosthesis_scenario(args.scenario)
+    scenario_dir = args.scenario.parent if args.scenario else None
+    meshcat = None
+    if args.html or args.realtime or scenario.meshcat:
+        from intentsim.diagrams.meshcat_playback import make_meshcat
+
+        meshcat = make_meshcat()
+    built = build_prosthesis_diagram(scenario, meshcat=meshcat, scenario_dir=scenario_dir)
+    if meshcat is None:
+        result = simulate_prosthesis(built)
+    else:
+        from intentsim.diagrams import meshcat_playback
+
+        result = meshcat_playback.run_with_meshcat(
+            meshcat, lambda simulator: simulate_prosthesis(built, simulator=simulator),
+            built.diagram, html=args.html, realtime=args.realtime)
+    print(format_run(result, built.scene, args.every))
+    return 0

@@ -1,0 +1,85 @@
+"""ReachingHuman: a synthetic subject reaching for one of the scene's items."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
+
+from intentsim.systems import reach_kinematics as rk
+from intentsim.systems.scene import Scene
+
+
+class ReachingHuman(LeafSystem):
+    """A palm moving from rest to the intended item along a curved minimum-jerk path.
+
+    The reach plan (rest and grasp points, bow, timing, intended item; see
+    :mod:`~intentsim.systems.reach_kinematics`) is a numeric parameter of the
+    context, so one diagram serves every reach: :meth:`set_reach` samples a new
+    plan from ``(seed, subject, reach_index)`` into a context. Outputs are closed
+    form in time (no state, no integration error).
+
+    .. pydrake_system::
+
+        name: ReachingHuman
+        output_ports:
+        - palm_position
+        - palm_velocity
+        - intended_item
+        - time_to_arrive
+
+    ``palm_position``/``palm_velocity`` are in the scene frame (m, m/s);
+    ``intended_item`` is the item index; ``time_to_arrive`` is the ground truth
+    t_f − t (s), 0 after arrival.
+    """
+
+    def __init__(self, scene: Scene, params: rk.ReachingParams | None = None, *, seed: int = 0,
+                 subject: int = 0, reach_index: int = 0, intended_item: int = 0,
+                 retract: bool = False):
+        super().__init__()
+        self._scene = scene
+        self._params = params or rk.ReachingParams()
+        default_plan = rk.sample_plan(scene, intended_item, seed, subject, reach_index,
+                                      self._params, retract)
+        self._plan_index = self.DeclareNumericParameter(BasicVector(default_plan))
+        depends = {self.time_ticket(), self.numeric_parameter_ticket(
+            NumericParameterIndex(self._plan_index))}
+        self.DeclareVectorOutputPort("palm_position", 3, self._calc_position,
+                                     prerequisites_of_calc=depends)
+        self.DeclareVectorOutputPort("palm_velocity", 3, self._calc_velocity,
+                                     prerequisites_of_calc=depends)
+        self.DeclareVectorOutputPort("intended_item", 1, self._calc_item,
+                                     prerequisites_of_calc=depends)
+        self.DeclareVectorOutputPort("time_to_arrive", 1, self._calc_time_to_arrive,
+                                     prerequisites_of_calc=depends)
+
+    def set_reach(self, context, *, seed: int, subject: int, reach_index: int,
+                  intended_item: int, retract: bool = False) -> np.ndarray:
+        """Sample a reach plan into ``context``; returns the plan vector."""
+        plan = rk.sample_plan(self._scene, intended_item, seed, subject, reach_index,
+                              self._params, retract)
+        self.set_plan(context, plan)
+        return plan
+
+    def set_plan(self, context, plan: np.ndarray) -> None:
+        plan = np.asarray(plan, dtype=float)
+        if plan.shape != (rk.PLAN_SIZE,) or not np.all(np.isfinite(plan)):
+            raise ValueError(f"a reach plan is {rk.PLAN_SIZE} finite numbers")
+        context.get_mutable_numeric_parameter(self._plan_index).SetFromVector(plan)
+
+    def get_plan(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self._plan_index).CopyToVector()
+
+    def _calc_position(self, context, output):
+        position, _ = rk.kinematics(self.get_plan(context), context.get_time())
+        output.SetFromVector(position)
+
+    def _calc_velocity(self, context, output):
+        _, velocity = rk.kinematics(self.get_plan(context), context.get_time())
+        output.SetFromVector(velocity)
+
+    def _calc_item(self, context, output):
+        output.SetAtIndex(0, self.get_plan(context)[rk.PLAN_ITEM])
+
+    def _calc_time_to_arrive(self, context, output):
+        output.SetAtIndex(0, float(rk.time_to_arrive(self.get_plan(context),
+                                                     context.get_time())))

@@ -1,0 +1,167 @@
+"""Sensor model of the paper's overhead depth camera + PCL particle-filter hand tracker.
+
+A pure core (no Drake) behind :class:`~intentsim.systems.depth_hand_tracker.DepthHandTracker`.
+Each camera frame the tracker:
+
+1. sees the true palm as it was ``latency`` ago (acquisition, RANSAC table
+   removal, clustering and tracking take time; a whole number of frames);
+2. moves its estimate toward it by at most ``max_speed · frame`` (a PCL
+   particle tracker with a bounded search region loses, and lags behind, a hand
+   faster than that; the paper had its subjects move slowly for this reason);
+3. reports the estimate plus the session's calibration bias (AprilTag
+   calibration, section 2.5) and white measurement noise;
+4. drops frames in bursts (a Gilbert two-state chain: dropouts start with
+   ``drop_probability`` per frame and last ``mean_dropout_frames`` on
+   average). A dropped frame is flagged invalid and the position output holds
+   its last valid value.
+
+The state is a flat vector laid out by :func:`state_layout` (so that a
+LeafSystem can keep it as discrete state). Noise for frame ``k`` comes from
+``numpy.random.default_rng([seed, k, ...])``: a pure function of the seed and
+the frame index.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+
+@dataclasses.dataclass
+class TrackerParams:
+    """Tracker parameters; the defaults are a Kinect-class camera ~1 m above the table.
+
+    - ``frame_rate`` 30 Hz: the frame rate of Kinect/RealSense-class depth cameras.
+    - ``latency`` 0.066 s (2 frames): one frame of exposure/transfer plus one of
+      point-cloud processing (RANSAC plane removal + clustering + particle tracking
+      in PCL runs at frame rate, so its result is a frame old).
+    - ``bias`` 0, ``bias_scatter`` 5 mm per axis: residual error of a tag-based
+      extrinsic calibration at ~1 m; one draw per session (per seed).
+    - ``noise_std`` [4, 6, 4] mm: jitter of a palm-cluster centroid from
+      frame to frame; larger along y, the camera's optical axis (depth noise of
+      structured-light/ToF cameras at 1 m is several mm, and the centroid of a
+      partially seen hand moves with the visible part).
+    - ``max_speed`` 0.6 m/s: the speed the tracker follows; slow reaches
+      (peak 0.2–0.4 m/s) pass, faster ones lag.
+    - ``drop_probability`` 0.02, ``mean_dropout_frames`` 2: occasional short
+      losses (occlusion by the arm, the hand merging with an object's cluster).
+    """
+
+    frame_rate: float = 30.0
+    latency: float = 0.066
+    bias: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    bias_scatter: float = 0.005
+    noise_std: list[float] = dataclasses.field(default_factory=lambda: [0.004, 0.006, 0.004])
+    max_speed: float = 0.6
+    drop_probability: float = 0.02
+    mean_dropout_frames: float = 2.0
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.frame_rate
+
+    @property
+    def latency_frames(self) -> int:
+        return int(round(self.latency * self.frame_rate))
+
+    def validate(self) -> None:
+        def bad(message):
+            raise ValueError(f"tracker: {message}")
+        if not np.isfinite(self.frame_rate) or self.frame_rate <= 0:
+            bad(f"frame_rate must be > 0, got {self.frame_rate}")
+        if not 0 <= self.latency < 10:
+            bad(f"latency must be in [0, 10) s, got {self.latency}")
+        if len(self.bias) != 3 or len(self.noise_std) != 3:
+            bad("bias and noise_std need three values (x, y, z)")
+        if not np.all(np.isfinite(self.bias)):
+            bad("bias must be finite")
+        if self.bias_scatter < 0 or min(self.noise_std) < 0:
+            bad("bias_scatter and noise_std must be >= 0")
+        if not self.max_speed > 0:
+            bad(f"max_speed must be > 0 (use a large value for no lag), got {self.max_speed}")
+        if not 0 <= self.drop_probability < 1:
+            bad(f"drop_probability must be in [0, 1), got {self.drop_probability}")
+        if not self.mean_dropout_frames >= 1:
+            bad(f"mean_dropout_frames must be >= 1, got {self.mean_dropout_frames}")
+
+
+@dataclasses.dataclass(frozen=True)
+class StateLayout:
+    output: slice  # last reported position (3)
+    valid: int  # 1 if this frame's report is a fresh measurement
+    tracked: slice  # the tracker's internal estimate (3)
+    dropout: int  # 1 while in a dropout burst
+    bias: slice  # this session's calibration bias (3)
+    frame: int  # frames processed so far
+    started: int  # 1 once the tracker has locked on (first finite hand position)
+    history: slice  # true positions of the last latency_frames + 1 frames, newest last
+    size: int
+
+
+def state_layout(params: TrackerParams) -> StateLayout:
+    n_hist = 3 * (params.latency_frames + 1)
+    return StateLayout(slice(0, 3), 3, slice(4, 7), 7, slice(8, 11), 11, 12,
+                       slice(13, 13 + n_hist), 13 + n_hist)
+
+
+def initial_state(params: TrackerParams, session: int) -> np.ndarray:
+    """State before the first frame: nothing measured yet (invalid), bias drawn.
+
+    The calibration bias is drawn from ``session`` (one calibration per session, e.g.
+    per subject), the per-frame noise later from the tracker's seed.
+    """
+    layout = state_layout(params)
+    state = np.zeros(layout.size)
+    rng = np.random.default_rng([session, 0xB1A5])
+    state[layout.bias] = np.asarray(params.bias) + rng.normal(0.0, params.bias_scatter, 3)
+    return state
+
+
+def step(state: np.ndarray, true_position: np.ndarray, seed: int,
+         params: TrackerParams) -> np.ndarray:
+    """Process one camera frame; returns the new state (the input is not modified)."""
+    layout = state_layout(params)
+    new = state.copy()
+    k = int(state[layout.frame])
+    new[layout.frame] = k + 1
+    true_position = np.asarray(true_position, dtype=float)
+    if true_position.shape != (3,) or not np.all(np.isfinite(true_position)):
+        new[layout.valid] = 0.0  # nothing to see this frame: hold the last output
+        return new
+    started = state[layout.started] > 0.5
+    new[layout.started] = 1.0
+    history = new[layout.history].reshape(-1, 3)
+    if not started:
+        history[:] = true_position  # before the first frame, the hand was where it is now
+    else:
+        history[:-1] = history[1:]
+        history[-1] = true_position
+    new[layout.history] = history.ravel()
+    seen = history[0]  # `latency` ago
+
+    if not started:
+        tracked = seen.copy()  # tracker initialised on the first cluster
+    else:
+        tracked = state[layout.tracked]
+        gap = seen - tracked
+        distance = float(np.linalg.norm(gap))
+        reach = params.max_speed * params.period
+        tracked = seen.copy() if distance <= reach else tracked + gap * (reach / distance)
+    new[layout.tracked] = tracked
+
+    rng = np.random.default_rng([seed, k, 0x7AC])
+    noise = rng.normal(0.0, 1.0, 3) * np.asarray(params.noise_std)
+    u = rng.random()
+    in_dropout = state[layout.dropout] > 0.5
+    if in_dropout:
+        in_dropout = u >= 1.0 / params.mean_dropout_frames  # burst goes on
+    else:
+        in_dropout = u < params.drop_probability
+    new[layout.dropout] = float(in_dropout)
+    if in_dropout:
+        new[layout.valid] = 0.0  # hold the last valid output
+    else:
+        new[layout.output] = tracked + new[layout.bias] + noise
+        new[layout.valid] = 1.0
+    return new

@@ -1,0 +1,97 @@
+"""TrajectoryReplay: a recorded reach played back in place of ReachingHuman + DepthHandTracker."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import EventStatus, LeafSystem
+
+
+class TrajectoryReplay(LeafSystem):
+    """Plays back recorded palm measurements (times + positions) on the camera clock.
+
+    At each tick (period ``period``) the newest recorded sample with time ≤ t is
+    the measurement. A tick with no new sample since the last one, or whose
+    sample is NaN (a dropped frame in the recording), reports
+    ``measurement_valid = 0`` and holds the last valid position, exactly as
+    :class:`~intentsim.systems.depth_hand_tracker.DepthHandTracker` does, so
+    recorded data runs through the same diagrams. Ground truth comes from the
+    recording's label and arrival time.
+
+    .. pydrake_system::
+
+        name: TrajectoryReplay
+        output_ports:
+        - measured_position
+        - measurement_valid
+        - true_position
+        - intended_item
+        - time_to_arrive
+
+    ``true_position`` is the recording's palm position before tracking if it has
+    one, else the measurement itself.
+    """
+
+    def __init__(self, times, positions, *, intended_item: int, t_arrive: float,
+                 true_positions=None, period: float = 1.0 / 30.0, offset: float = 0.0):
+        super().__init__()
+        times = np.asarray(times, dtype=float)
+        positions = np.asarray(positions, dtype=float)
+        if times.ndim != 1 or times.size == 0 or positions.shape != (times.size, 3):
+            raise ValueError(
+                f"replay needs times (S,) and positions (S, 3); got {times.shape}, "
+                f"{positions.shape}")
+        if not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
+            raise ValueError("replay times must be finite and strictly increasing")
+        if not np.isfinite(t_arrive):
+            raise ValueError("t_arrive must be finite")
+        if true_positions is None:
+            true_positions = positions
+        true_positions = np.asarray(true_positions, dtype=float)
+        if true_positions.shape != positions.shape:
+            raise ValueError("true_positions must have the shape of positions")
+        self._times, self._positions, self._true = times, positions, true_positions
+        self._item, self._t_arrive = float(intended_item), float(t_arrive)
+        first = positions[np.isfinite(positions).all(axis=1)]
+        start = first[0] if len(first) else np.zeros(3)
+        # State: last valid position (3), valid flag (1), index of the last sample used (1).
+        self._position_index = self.DeclareDiscreteState(start)
+        self._valid_index = self.DeclareDiscreteState(1)
+        self._sample_index = self.DeclareDiscreteState([-1.0])
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
+        self.DeclareStateOutputPort("measured_position", self._position_index)
+        self.DeclareStateOutputPort("measurement_valid", self._valid_index)
+        self.DeclareVectorOutputPort("true_position", 3, self._calc_true,
+                                     prerequisites_of_calc={self.time_ticket()})
+        self.DeclareVectorOutputPort("intended_item", 1, self._calc_item,
+                                     prerequisites_of_calc={self.nothing_ticket()})
+        self.DeclareVectorOutputPort("time_to_arrive", 1, self._calc_time_to_arrive,
+                                     prerequisites_of_calc={self.time_ticket()})
+
+    @property
+    def end_time(self) -> float:
+        return float(self._times[-1])
+
+    def _newest(self, t: float) -> int:
+        # A tiny tolerance so a sample stamped at the tick time counts at that tick.
+        return int(np.searchsorted(self._times, t + 1e-9, side="right")) - 1
+
+    def _update(self, context, discrete_state):
+        k = self._newest(context.get_time())
+        last = int(context.get_discrete_state(self._sample_index).GetAtIndex(0))
+        fresh = k > last and k >= 0 and bool(np.all(np.isfinite(self._positions[k])))
+        if fresh:
+            discrete_state.get_mutable_vector(self._position_index).SetFromVector(
+                self._positions[k])
+        discrete_state.get_mutable_vector(self._valid_index).SetAtIndex(0, float(fresh))
+        discrete_state.get_mutable_vector(self._sample_index).SetAtIndex(0, float(max(k, last)))
+        return EventStatus.Succeeded()
+
+    def _calc_true(self, context, output):
+        k = max(self._newest(context.get_time()), 0)
+        output.SetFromVector(self._true[k])
+
+    def _calc_item(self, context, output):
+        output.SetAtIndex(0, self._item)
+
+    def _calc_time_to_arrive(self, context, output):
+        output.SetAtIndex(0, max(self._t_arrive - context.get_time(), 0.0))

@@ -1,0 +1,81 @@
+import numpy as np
+import pytest
+
+from intentsim.systems import tracker_model as tm
+
+
+def run(params, positions, seed=0):
+    layout = tm.state_layout(params)
+    state = tm.initial_state(params, seed)
+    out = []
+    for p in positions:
+        state = tm.step(state, p, seed, params)
+        out.append((state[layout.output].copy(), state[layout.valid]))
+    return out, state, layout
+
+
+def quiet(**kw):
+    base = dict(bias_scatter=0.0, noise_std=[0, 0, 0], drop_probability=0.0)
+    return tm.TrackerParams(**(base | kw))
+
+
+def test_latency_in_whole_frames():
+    params = quiet(latency=2 / 30)
+    positions = [np.array([0.01 * k, 0, 0]) for k in range(6)]
+    out, _, _ = run(params, positions)
+    xs = [o[0][0] for o in out]
+    np.testing.assert_allclose(xs, [0, 0, 0, 0.01, 0.02, 0.03], atol=1e-12)
+
+
+def test_fast_motion_lags_at_max_speed():
+    params = quiet(latency=0.0, max_speed=0.3)
+    positions = [np.array([0.0, 0, 0])] + [np.array([1.0, 0, 0])] * 3
+    out, _, _ = run(params, positions)
+    step = 0.3 / 30
+    np.testing.assert_allclose([o[0][0] for o in out], [0, step, 2 * step, 3 * step])
+
+
+def test_noise_and_bias_statistics():
+    params = tm.TrackerParams(latency=0.0, drop_probability=0.0, bias=[0.01, 0, 0],
+                              bias_scatter=0.0, noise_std=[0.004, 0.006, 0.002])
+    out, _, _ = run(params, [np.zeros(3)] * 4000)
+    z = np.array([o[0] for o in out])
+    np.testing.assert_allclose(z.mean(axis=0), [0.01, 0, 0], atol=4e-4)
+    np.testing.assert_allclose(z.std(axis=0), [0.004, 0.006, 0.002], rtol=0.06)
+
+
+def test_dropouts_hold_the_last_value_and_match_the_gilbert_rate():
+    params = quiet(latency=0.0, drop_probability=0.05, mean_dropout_frames=3)
+    positions = [np.array([0.001 * k, 0, 0]) for k in range(20000)]
+    out, _, _ = run(params, positions)
+    valid = np.array([o[1] for o in out])
+    expected = 0.05 / (0.05 + 1 / 3)  # stationary dropout fraction
+    assert np.mean(valid < 0.5) == pytest.approx(expected, rel=0.1)
+    k = int(np.flatnonzero(valid < 0.5)[5])
+    assert valid[k - 1] > 0.5 or valid[k - 1] < 0.5
+    last_valid = max(i for i in range(k) if valid[i] > 0.5)
+    np.testing.assert_array_equal(out[k][0], out[last_valid][0])
+
+
+def test_nan_input_is_an_invalid_frame_not_a_nan_output():
+    params = quiet(latency=0.0)
+    out, state, layout = run(params, [np.zeros(3), np.full(3, np.nan), np.ones(3) * 0.001])
+    assert out[1][1] == 0.0 and np.all(np.isfinite(out[1][0]))
+    assert out[2][1] == 1.0 and np.all(np.isfinite(state))
+
+
+def test_same_seed_same_measurements_other_seed_other():
+    params = tm.TrackerParams()
+    a = run(params, [np.zeros(3)] * 30, seed=1)[0]
+    b = run(params, [np.zeros(3)] * 30, seed=1)[0]
+    c = run(params, [np.zeros(3)] * 30, seed=2)[0]
+    assert all(np.array_equal(x[0], y[0]) for x, y in zip(a, b, strict=True))
+    assert not all(np.array_equal(x[0], y[0]) for x, y in zip(a, c, strict=True))
+
+
+@pytest.mark.parametrize("kwargs", [{"frame_rate": 0}, {"max_speed": 0},
+                                    {"drop_probability": 1.0}, {"noise_std": [1, 2]},
+                                    {"mean_dropout_frames": 0.5}])
+def test_bad_parameters(kwargs):
+    with pytest.raises(ValueError, match="tracker"):
+        tm.TrackerParams(**kwargs).validate()
