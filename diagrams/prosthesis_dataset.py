@@ -195,8 +195,9 @@ def load_reach_dataset(path: str | Path) -> ReachDataset:
             arrays = {k: data[k] for k in data.files}
     except (zipfile.BadZipFile, EOFError, OSError) as e:
         raise DatasetError(f"{path}: not a readable .npz file ({e})") from None
-    except ValueError as e:  # object arrays need pickle: refused
-        raise DatasetError(f"{path}: {e}") from None
+    except ValueError:  # object arrays, or not an .npz at all: numpy would need pickle
+        raise DatasetError(f"{path}: not a readable .npz file (it would need pickle, "
+                           "which intentsim never uses to load data)") from None
     return validate(arrays, str(path))
 
 

@@ -1,5 +1,8 @@
 """Schema of a prosthesis scenario file (read with :func:`load_prosthesis_scenario`).
 
+(No ``from __future__ import annotations`` here: pydrake.common.yaml reads the
+field types at run time.)
+
 Example (every key optional; a misspelt key is an error)::
 
     scene: prosthesis_scene.yaml        # a path, or a scene shipped in intentsim.models
@@ -12,7 +15,6 @@ Example (every key optional; a misspelt key is an error)::
     meshcat: false
 """
 
-from __future__ import annotations
 
 import dataclasses
 from pathlib import Path

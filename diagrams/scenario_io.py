@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import re
+import typing
 from pathlib import Path
 from typing import TypeVar
 
@@ -15,6 +17,25 @@ T = TypeVar("T")
 
 class ScenarioError(ValueError):
     """A scenario file that cannot be read into its schema."""
+
+
+@functools.cache
+def resolve_annotations(schema: type) -> type:
+    """Make every field type of a dataclass tree a real type, not a string.
+
+    pydrake.common.yaml reads ``dataclasses.fields(...).type``; in a module with
+    ``from __future__ import annotations`` those are strings. Resolving them here
+    lets any schema (ours or a user's) be written in either style.
+    """
+    if not dataclasses.is_dataclass(schema):
+        return schema
+    hints = typing.get_type_hints(schema)
+    for field in dataclasses.fields(schema):
+        field.type = hints[field.name]
+        for arg in (field.type, *typing.get_args(field.type)):
+            if isinstance(arg, type):
+                resolve_annotations(arg)
+    return schema
 
 
 def load_scenario(schema: type[T], path: str | Path | None = None, text: str | None = None) -> T:
@@ -39,7 +60,7 @@ def load_scenario(schema: type[T], path: str | Path | None = None, text: str | N
     except yaml.YAMLError as e:
         raise ScenarioError(f"{source}: malformed YAML: {e}".replace("\n", " ")) from None
     try:
-        return yaml_load_typed(schema=schema, data=text or "{}")
+        return yaml_load_typed(schema=resolve_annotations(schema), data=text or "{}")
     except (RuntimeError, ValueError, TypeError) as e:
         message = str(e)
         m = re.search(r"fields \[(.*)\] were unknown", message)
@@ -51,4 +72,4 @@ def load_scenario(schema: type[T], path: str | Path | None = None, text: str | N
 def dump_scenario(scenario) -> str:
     """The scenario as YAML text that :func:`load_scenario` reads back."""
     assert dataclasses.is_dataclass(scenario)
-    return yaml_dump_typed(scenario)
+    return yaml_dump_typed(scenario, schema=resolve_annotations(type(scenario)))

@@ -23,7 +23,6 @@ Plans are flat float vectors (so that a LeafSystem can hold one in its state);
 :data:`PLAN_SIZE` and the ``PLAN_*`` slices name the fields.
 """
 
-from __future__ import annotations
 
 import dataclasses
 

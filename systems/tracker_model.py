@@ -21,7 +21,6 @@ LeafSystem can keep it as discrete state). Noise for frame ``k`` comes from
 the frame index.
 """
 
-from __future__ import annotations
 
 import dataclasses
 

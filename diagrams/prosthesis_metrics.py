@@ -1,0 +1,88 @@
+"""The paper's evaluation metrics (Sharif et al., section 3), as pure functions.
+
+Per reach with S frames, the counted frames of a basis are
+
+* 100 %: every frame, 75 %: the last 75 % of the frames, 50 %: the last 50 %
+  (``k >= floor((1 - f) S)``),
+* minus the first ``skip`` = T + Q = 25 frames, during which the particle filter
+  has not decided yet ("none"); the paper excludes them for both methods.
+
+Accuracy of a reach is the fraction of its counted frames whose predicted item
+is the intended one; the dataset's accuracy is the mean over reaches, so every
+reach weighs the same whatever its length (the paper normalises "each sample
+with respect to the number of data points"). An undecided frame (−1) inside
+the counted window is a wrong answer. The time-to-arrive error of a reach is
+the RMSE over its counted frames divided by its duration (nRMSE); the dataset's
+is the mean over reaches. Confusion matrices accumulate each reach's
+distribution of predictions (each reach weighing one) and are row-normalised;
+an extra last column counts "none".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+BASES = {"100": 1.0, "75": 0.75, "50": 0.5}
+
+
+def counted_frames(num_frames: int, fraction: float, skip: int) -> np.ndarray:
+    """Indices of the frames a basis counts."""
+    if not 0 < fraction <= 1:
+        raise ValueError(f"basis fraction must be in (0, 1], got {fraction}")
+    first = max(int(np.floor((1.0 - fraction) * num_frames + 1e-9)), skip)
+    return np.arange(first, num_frames)
+
+
+def reach_scores(predicted: np.ndarray, label: int, tta_estimate: np.ndarray | None,
+                 tta_true: np.ndarray, duration: float, skip: int) -> dict:
+    """Accuracy, nRMSE and prediction histogram of one reach on every basis.
+
+    ``predicted`` (S,) item indices or −1; ``tta_*`` (S,) seconds (estimate −1
+    where an estimator does not estimate it; pass ``None`` for no estimate).
+    A basis with no counted frame (a reach shorter than ``skip``) gives NaN,
+    which the aggregation leaves out and counts.
+    """
+    predicted = np.asarray(predicted, dtype=int)
+    out = {}
+    for name, fraction in BASES.items():
+        frames = counted_frames(len(predicted), fraction, skip)
+        if frames.size == 0:
+            out[name] = {"accuracy": np.nan, "nrmse": np.nan, "histogram": None}
+            continue
+        p = predicted[frames]
+        accuracy = float(np.mean(p == label))
+        nrmse = np.nan
+        if tta_estimate is not None:
+            err = np.asarray(tta_estimate)[frames] - np.asarray(tta_true)[frames]
+            nrmse = float(np.sqrt(np.mean(err**2)) / duration)
+        out[name] = {"accuracy": accuracy, "nrmse": nrmse, "histogram": p}
+    return out
+
+
+def aggregate(scores: list[dict], labels: np.ndarray, num_items: int) -> dict:
+    """Dataset-level table from per-reach :func:`reach_scores`."""
+    result = {"accuracy": {}, "tta_nrmse": {}, "confusion": {}, "per_item_accuracy": {},
+              "reaches_counted": {}}
+    labels = np.asarray(labels)
+    for name in BASES:
+        acc = np.array([s[name]["accuracy"] for s in scores])
+        nrmse = np.array([s[name]["nrmse"] for s in scores])
+        ok = np.isfinite(acc)
+        result["reaches_counted"][name] = int(ok.sum())
+        result["accuracy"][name] = float(acc[ok].mean()) if ok.any() else None
+        result["tta_nrmse"][name] = (float(np.nanmean(nrmse)) if np.isfinite(nrmse).any()
+                                     else None)
+        confusion = np.zeros((num_items, num_items + 1))
+        for s, label in zip(scores, labels, strict=True):
+            p = s[name]["histogram"]
+            if p is None:
+                continue
+            counts = np.bincount(np.where(p < 0, num_items, p), minlength=num_items + 1)
+            confusion[label] += counts / counts.sum()
+        rows = confusion.sum(axis=1, keepdims=True)
+        confusion = np.divide(confusion, rows, out=np.zeros_like(confusion), where=rows > 0)
+        result["confusion"][name] = confusion.tolist()
+        result["per_item_accuracy"][name] = [
+            float(acc[ok & (labels == k)].mean()) if (ok & (labels == k)).any() else None
+            for k in range(num_items)]
+    return result

@@ -1,0 +1,52 @@
+import subprocess
+import sys
+
+import pytest
+
+from intentsim.diagrams import cli
+
+
+def test_help_lists_the_commands(capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main(["--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    for command in ("dataset", "simulate", "evaluate"):
+        assert command in out
+
+
+def test_every_subcommand_has_help():
+    parser = cli.build_parser()
+    assert parser is not None
+    for (group, name) in cli._available():
+        argv = [name, "--help"] if group is None else [group, name, "--help"]
+        with pytest.raises(SystemExit) as info:
+            cli.main(argv)
+        assert info.value.code == 0
+
+
+def test_dataset_command_writes_a_loadable_file(tmp_path):
+    from intentsim.diagrams.prosthesis_dataset import load_reach_dataset
+
+    out = tmp_path / "d.npz"
+    assert cli.main(["dataset", "prosthesis", "--out", str(out), "--subjects", "1",
+                     "--reaches-per-subject", "4"]) == 0
+    assert load_reach_dataset(out).num_reaches == 4
+
+
+def test_bad_input_is_one_line_and_nonzero(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("sed: 1\n")
+    result = subprocess.run([sys.executable, "-m", "intentsim.diagrams.cli", "simulate",
+                             "prosthesis", "--scenario", str(bad)],
+                            capture_output=True, text=True)
+    assert result.returncode == 2
+    assert result.stderr.strip().count("\n") == 0 and "sed" in result.stderr
+
+
+def test_world_simulation_prints_a_table(tmp_path, capsys):
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text("estimator: !NoEstimator {}\nsource: !ReachingHuman {intended_item: 1}\n")
+    assert cli.main(["simulate", "prosthesis", "--scenario", str(scenario)]) == 0
+    out = capsys.readouterr().out
+    assert "intended item: item2" in out and "true palm" in out
