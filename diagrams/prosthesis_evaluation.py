@@ -158,23 +158,29 @@ def write_figures(directory: Path, table: dict, runs: list[dict], dataset: Reach
     run = next(r for r in runs if r["reach"] == sample) if runs else None
     written = []
     if run is not None:
-        fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+        fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True,
+                                 gridspec_kw={"height_ratios": [3, 1.2, 3]})
         t = run["times"]
+        undecided_until = t[min(DEFAULT_SKIP, len(t) - 1)]
         for k, name in enumerate(names):
             axes[0].plot(t, run["probabilities"][:, k], label=name)
-        axes[0].step(t, np.where(run["predicted"] >= 0, run["predicted"], np.nan) /
-                     max(len(names) - 1, 1), "k:", where="post", label="predicted (scaled)")
-        axes[0].axvspan(t[0], t[min(DEFAULT_SKIP, len(t) - 1)], color="0.9", label="none")
+        axes[0].axvspan(t[0], undecided_until, color="0.9", label="none (first T+Q)")
         axes[0].set_ylabel("item probability")
         axes[0].set_title(f"{estimator.upper()}: reach {sample}, intended "
                           f"{names[int(dataset.label[sample])]}")
         axes[0].legend(fontsize=8, ncol=3)
-        axes[1].plot(t, run["tta_true"], "k-", label="true t_f - t")
+        predicted = np.where(run["predicted"] >= 0, run["predicted"], np.nan)
+        axes[1].step(t, predicted, where="post", label="predicted")
+        axes[1].axhline(int(dataset.label[sample]), color="k", ls="--", lw=1, label="intended")
+        axes[1].set_yticks(range(len(names)), names, fontsize=8)
+        axes[1].set_ylim(-0.5, len(names) - 0.5)
+        axes[1].legend(fontsize=8, loc="upper right")
+        axes[2].plot(t, run["tta_true"], "k-", label="true t_f - t")
         if np.any(run["tta"] >= 0):
-            axes[1].plot(t, np.where(run["tta"] >= 0, run["tta"], np.nan), label="estimate")
-        axes[1].set_xlabel("time (s)")
-        axes[1].set_ylabel("time to arrive (s)")
-        axes[1].legend(fontsize=8)
+            axes[2].plot(t, np.where(run["tta"] >= 0, run["tta"], np.nan), label="estimate")
+        axes[2].set_xlabel("time (s)")
+        axes[2].set_ylabel("time to arrive (s)")
+        axes[2].legend(fontsize=8)
         fig.tight_layout()
         path = directory / f"{estimator}_sample_reach.png"
         fig.savefig(path, dpi=120)
