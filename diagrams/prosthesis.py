@@ -36,6 +36,7 @@ from intentsim.systems.trajectory_replay import TrajectoryReplay
 #: within its own period (each stage reads the previous one's fresh output).
 PREFILTER_OFFSET = 0.001
 ESTIMATOR_OFFSET = 0.002
+VISUALIZER_OFFSET = 0.003
 #: A periodic logger publishes before the discrete updates of its own tick, so the
 #: row it records at frame k+1's tick holds frame k's results.
 FRAME_LOG_DELAY = 1
@@ -118,6 +119,7 @@ def build_prosthesis_diagram(scenario: ps.ProsthesisScenario, *, scene: Scene | 
             port = hold.get_output_port()
         loggers[name] = LogVectorOutput(port, builder, period)
         loggers[name].set_name(f"log_{name}")
+        return port
 
     tracker = None
     if isinstance(scenario.source, ps.Replay):
@@ -164,13 +166,14 @@ def build_prosthesis_diagram(scenario: ps.ProsthesisScenario, *, scene: Scene | 
         filtered = prefilter.GetOutputPort("filtered")
         filtered_valid = prefilter.GetOutputPort("measurement_valid")
 
+    logged = {}
     for port, name, sample in [
             (true_palm, "true_palm", True), (measured, "measured_palm", False),
             (valid, "measurement_valid", False), (filtered, "filtered_palm", False),
             (source.GetOutputPort("intended_item"), "intended_item", True),
             (source.GetOutputPort("time_to_arrive"), "true_time_to_arrive", True)]:
         builder.ExportOutput(port, name)
-        log(port, name, sample)
+        logged[name] = log(port, name, sample)
 
     estimator = None
     factory = ESTIMATOR_FACTORIES.get(type(scenario.estimator))
@@ -184,7 +187,7 @@ def build_prosthesis_diagram(scenario: ps.ProsthesisScenario, *, scene: Scene | 
             log(estimator.GetOutputPort(name), name)
 
     if meshcat is not None:
-        _add_visualizer(builder, meshcat, scene, period, true_palm, measured, source, estimator)
+        _add_visualizer(builder, meshcat, scene, period, logged, estimator)
 
     diagram = builder.Build()
     diagram.set_name("prosthesis")
@@ -192,7 +195,9 @@ def build_prosthesis_diagram(scenario: ps.ProsthesisScenario, *, scene: Scene | 
                              end_time, period)
 
 
-def _add_visualizer(builder, meshcat, scene, period, true_palm, measured, source, estimator):
+def _add_visualizer(builder, meshcat, scene, period, logged, estimator):
+    """Draw each frame as the logs record it: truth sampled at the frame time, and
+    the estimate made from that frame (the visualiser runs after the estimator)."""
     from pydrake.systems.primitives import ConstantVectorSource
 
     from intentsim.systems.prosthesis_visualizer import ProsthesisVisualizer
@@ -200,12 +205,11 @@ def _add_visualizer(builder, meshcat, scene, period, true_palm, measured, source
     has_particles = estimator is not None and estimator.HasOutputPort("particles")
     num_particles = estimator.GetOutputPort("particles").size() // 3 if has_particles else 0
     viz = builder.AddNamedSystem("visualizer", ProsthesisVisualizer(
-        meshcat, scene, num_particles, period=period))
-    builder.Connect(true_palm, viz.GetInputPort("true_palm"))
-    builder.Connect(measured, viz.GetInputPort("measured_palm"))
-    builder.Connect(source.GetOutputPort("intended_item"), viz.GetInputPort("intended_item"))
-    builder.Connect(source.GetOutputPort("time_to_arrive"),
-                    viz.GetInputPort("true_time_to_arrive"))
+        meshcat, scene, num_particles, period=period, offset=VISUALIZER_OFFSET))
+    for name, port in [("true_palm", "true_palm"), ("measured_palm", "measured_palm"),
+                       ("intended_item", "intended_item"),
+                       ("true_time_to_arrive", "true_time_to_arrive")]:
+        builder.Connect(logged[name], viz.GetInputPort(port))
     if estimator is not None:
         for name in ("item_probabilities", "predicted_item", "time_to_arrive"):
             builder.Connect(estimator.GetOutputPort(name), viz.GetInputPort(name))

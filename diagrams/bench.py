@@ -1,0 +1,256 @@
+"""``intentsim bench``: speed, measured as ratios within one run on one machine.
+
+Each case runs a few times after a warm-up and reports medians, with the ratio
+that matters for it (so numbers from different machines compare by their
+ratios, and no timing is ever asserted in the test suite):
+
+1. particle-filter time step at the paper's M = 100, N = 10, and its headroom
+   on the 33 ms camera frame; cost per particle-iteration at M = 1k, 10k, 100k;
+2. online HMM scoring: one incremental forward step of the 4-class bank against
+   hmmlearn's ``score`` of the whole prefix, at lengths 100, 1,000, 10,000;
+3. real-time factors: one reach of the prosthesis diagram (PF, no Meshcat), one
+   minute of the teleoperation diagram at 1 kHz, both also while recording
+   Meshcat;
+4. the paper protocol end to end: ``evaluate prosthesis --estimator pf`` on the
+   160 reaches with 1 and 2 worker processes.
+
+``--quick`` shrinks the repetitions, never the cases.
+"""
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+HELP = "measure speed: PF step, online HMM vs rescoring, real-time factors, evaluation"
+
+
+def median_time(fn, repeats: int, warmup: int = 1) -> float:
+    """Median wall time (s) of ``fn()`` over ``repeats`` runs after ``warmup`` runs."""
+    for _ in range(warmup):
+        fn()
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - start)
+    return statistics.median(samples)
+
+
+def _reach(seed: int = 0):
+    from intentsim.diagrams.prosthesis_dataset import generate_prosthesis_dataset
+
+    dataset = generate_prosthesis_dataset(num_subjects=1, reaches_per_subject=4, seed=seed)
+    return dataset
+
+
+def bench_particle_filter(quick: bool) -> dict:
+    """Per-step time of the pure filter core on a recorded reach (moving-averaged)."""
+    from intentsim.systems import fir_prefilter_core as fir
+    from intentsim.systems.particle_filter_core import IntentFilterCore, ParticleFilterParams
+
+    dataset = _reach()
+    t, z = dataset.reach(1)
+    # The moving average the diagram applies, so the cues see what they see in a run.
+    smoothed, buffer, count = [], np.zeros((10, 3)), 0
+    for zk in z:
+        if np.all(np.isfinite(zk)):
+            buffer, count = fir.push(buffer, count, zk)
+        smoothed.append(fir.filter_output(buffer, count, "moving_average") if count else zk)
+    smoothed = np.array(smoothed)
+
+    def step_times(num_particles: int, first: int, steps: int) -> float:
+        params = ParticleFilterParams(num_particles=num_particles)
+        core = IntentFilterCore(dataset.scene, params)
+        state = core.initial_state(seed=0)
+        for k in range(first):  # into the regime where every cue is active
+            state = core.step(state, float(t[k]), smoothed[k], True)
+        samples = []
+        for k in range(first, first + steps):
+            start = time.perf_counter()
+            state = core.step(state, float(t[k]), smoothed[k], True)
+            samples.append(time.perf_counter() - start)
+        return statistics.median(samples), params.iterations
+
+    frame = 1.0 / 30.0
+    step_100, _ = step_times(100, 26, min(len(t) - 26, 30 if quick else 60))
+    per_particle = {}
+    for m in (1000, 10000, 100000):
+        steps = 3 if quick or m == 100000 else 8
+        seconds, iterations = step_times(m, 26, steps)
+        per_particle[str(m)] = seconds / (m * iterations) * 1e6
+    return {"pf_step_ms": step_100 * 1e3, "pf_frame_headroom": frame / step_100,
+            "pf_us_per_particle_iteration": per_particle}
+
+
+def bench_hmm(quick: bool) -> dict:
+    """Incremental forward step vs hmmlearn rescoring of the prefix (4-class bank)."""
+    from intentsim.models import model_path
+    from intentsim.systems import hmm_bank as hb
+    from intentsim.systems.hmm_features import batch_features
+
+    bank = hb.load_bank(model_path("prosthesis_hmm.npz"))
+    dataset = _reach()
+    z = np.concatenate([dataset.z[np.isfinite(dataset.z).all(axis=1)]] * 40)
+    items = bank.item_positions
+    feats = batch_features(z, items, bank.feature_set, bank.moving_average_window)
+    models = [bank.models[k] for k in range(bank.n_classes)]
+    repeats = 3 if quick else 7
+    result = {}
+    for length in (100, 1000, 10000):
+        state = hb.initial_online_state(bank)
+        for zk in z[:length]:
+            state = hb.prosthesis_step(bank, items, state, zk)
+        z_next = z[length]
+        ours = median_time(lambda s=state, zn=z_next: hb.prosthesis_step(bank, items, s, zn),
+                           repeats * 20)
+        prefixes = [bank.scale(k, feats[k][:length + 1]) for k in range(bank.n_classes)]
+        theirs = median_time(lambda p=prefixes: [m.score(x) for m, x in
+                                                 zip(models, p, strict=True)], repeats)
+        result[str(length)] = {"online_step_us": ours * 1e6, "rescore_prefix_ms": theirs * 1e3,
+                               "speedup": theirs / ours}
+    return {"hmm_online": result,
+            "hmm_online_speedup": {k: v["speedup"] for k, v in result.items()},
+            "hmm_bank": {"feature_set": bank.feature_set,
+                         "n_states": [int(n) for n in bank.n_states]}}
+
+
+def bench_prosthesis_rtf(quick: bool, recording: bool) -> float:
+    from pydrake.systems.analysis import Simulator
+
+    from intentsim.diagrams import prosthesis_scenario as ps
+    from intentsim.diagrams.prosthesis import build_prosthesis_diagram, simulate_prosthesis
+
+    meshcat = None
+    if recording:
+        from intentsim.diagrams.meshcat_playback import make_meshcat, start_recording
+
+        meshcat = make_meshcat(port=0)
+    built = build_prosthesis_diagram(ps.ProsthesisScenario(), meshcat=meshcat)
+
+    def once():
+        if meshcat is not None:
+            start_recording(meshcat)
+        simulate_prosthesis(built, simulator=Simulator(built.diagram))
+
+    seconds = median_time(once, 3 if quick else 7)
+    return built.end_time / seconds
+
+
+def bench_teleop_rtf(quick: bool, recording: bool) -> float:
+    from pydrake.systems.analysis import Simulator
+
+    from intentsim.diagrams import teleop_scenario as ts
+    from intentsim.diagrams.teleop import build_teleop_diagram, simulate_teleop
+
+    scenario = ts.TeleopScenario(duration=60.0)
+    meshcat = None
+    if recording:
+        from intentsim.diagrams.meshcat_playback import make_meshcat, start_recording
+
+        meshcat = make_meshcat(port=0)
+    built = build_teleop_diagram(scenario, meshcat)
+
+    def once():
+        if meshcat is not None:
+            start_recording(meshcat)
+        simulate_teleop(scenario, built=built, simulator=Simulator(built[0]))
+
+    seconds = median_time(once, 1 if quick else 3, warmup=0 if quick else 1)
+    return scenario.duration / seconds
+
+
+def bench_eval160(quick: bool) -> dict:
+    from intentsim.diagrams import prosthesis_scenario as ps
+    from intentsim.diagrams.prosthesis_dataset import generate_prosthesis_dataset
+    from intentsim.diagrams.prosthesis_evaluation import evaluate_pf
+
+    dataset = generate_prosthesis_dataset(seed=0)
+    out = {}
+    for workers in (1, 2):
+        start = time.perf_counter()
+        evaluate_pf(dataset, ps.ProsthesisScenario(), jobs=workers)
+        out[str(workers)] = time.perf_counter() - start
+    return out
+
+
+def machine() -> dict:
+    info = {"python": platform.python_version(), "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+            "cpus": os.cpu_count()}
+    try:
+        with open("/proc/cpuinfo") as f:
+            names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
+        if names:
+            info["cpu_model"] = names[0]
+    except OSError:
+        pass
+    return info
+
+
+def run_all(quick: bool, progress=print) -> dict:
+    results: dict = {"machine": machine(), "quick": quick}
+    progress("particle filter ...")
+    results.update(bench_particle_filter(quick))
+    progress("online HMM ...")
+    results.update(bench_hmm(quick))
+    progress("real-time factors ...")
+    results["rtf_prosthesis"] = bench_prosthesis_rtf(quick, recording=False)
+    results["rtf_prosthesis_recording"] = bench_prosthesis_rtf(quick, recording=True)
+    results["rtf_teleop"] = bench_teleop_rtf(quick, recording=False)
+    results["rtf_teleop_recording"] = bench_teleop_rtf(quick, recording=True)
+    progress("paper protocol (160 reaches) with 1 and 2 workers ...")
+    results["eval160_wall_s"] = bench_eval160(quick)
+    return results
+
+
+def format_results(r: dict) -> str:
+    rows = [("case", "median", "ratio")]
+    rows.append(("PF step, M=100 N=10", f"{r['pf_step_ms']:.3f} ms",
+                 f"{r['pf_frame_headroom']:.0f}x headroom on a 33 ms frame"))
+    for m, us in r["pf_us_per_particle_iteration"].items():
+        rows.append((f"PF per particle-iteration, M={int(m):,}", f"{us:.3f} us", ""))
+    for n, v in r["hmm_online"].items():
+        rows.append((f"HMM online step vs rescoring, length {int(n):,}",
+                     f"{v['online_step_us']:.1f} us vs {v['rescore_prefix_ms']:.2f} ms",
+                     f"{v['speedup']:.0f}x"))
+    for key, label in [("rtf_prosthesis", "prosthesis diagram, one reach"),
+                       ("rtf_prosthesis_recording", "prosthesis diagram + Meshcat recording"),
+                       ("rtf_teleop", "teleop diagram, 60 s at 1 kHz"),
+                       ("rtf_teleop_recording", "teleop diagram + Meshcat recording")]:
+        rows.append((label, "", f"{r[key]:.1f}x real time"))
+    e = r["eval160_wall_s"]
+    rows.append(("evaluate PF, 160 reaches", f"{e['1']:.1f} s (1) / {e['2']:.1f} s (2)",
+                 f"{e['1'] / e['2']:.2f}x with 2 workers"))
+    width = [max(len(row[i]) for row in rows) for i in range(3)]
+    return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(row, width, strict=True))
+                     for row in rows)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", type=Path, help="write the results as JSON")
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions, same cases")
+
+
+def run(args: argparse.Namespace) -> int:
+    results = run_all(args.quick)
+    print(format_results(results))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2, default=_jsonable))
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _jsonable(value):
+    if dataclasses.is_dataclass(value):
+        return dataclasses.asdict(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")

@@ -1,0 +1,200 @@
+"""TeleopVisualizer: the 1-DOF haptic teleoperation task drawn in Drake's Meshcat."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.geometry import Box, MeshcatCone, Rgba
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import LeafSystem
+
+from intentsim.models import model_path
+from intentsim.systems import meshcat_display as md
+
+#: Phase colours: 0 transport (blue), 1 positioning (orange), −1 undecided (grey).
+PHASE_COLORS = {0: Rgba(0.12, 0.47, 0.71, 1.0), 1: Rgba(1.0, 0.50, 0.05, 1.0),
+                -1: Rgba(0.62, 0.62, 0.64, 1.0)}
+FORCE_COLOR = Rgba(0.85, 0.10, 0.10, 1.0)
+#: Hand-force arrow: metres of arrow per newton, and the force drawn at full length.
+FORCE_SCALE = 0.01  # m/N: the ~15 N that breaks the object loose is a 15 cm arrow
+MAX_DRAWN_FORCE = 50.0  # N
+FORCE_SHAFT_RADIUS = 0.006  # m
+FORCE_HEAD_LENGTH = 0.03  # m
+#: Forces below this draw no arrow (sensor noise around zero would flicker).
+FORCE_DEADBAND = 0.2  # N
+#: Where the camera looks from, relative to the rail's centre (Drake's world frame).
+CAMERA_OFFSET_W = np.array([0.05, -0.6, 0.65])
+LINKS = ("rail", "knob", "surface", "object", "start_mark", "target_mark")
+
+
+class TeleopVisualizer(LeafSystem):
+    """Draws the haptic device, the virtual object, the task and the phase (true vs
+    recognised) of Stefanov et al.'s teleoperation set-up in Drake's Meshcat.
+
+    .. pydrake_system::
+
+        name: TeleopVisualizer
+        input_ports:
+        - object_position
+        - device_position
+        - hand_force
+        - task
+        - true_phase
+        - predicted_phase
+
+    Ports: ``object_position`` (1, m), ``device_position`` (1, m),
+    ``hand_force`` (1, N, positive along +x), ``task`` (2: start and target
+    positions of the current task, m), ``true_phase`` (1; 0 transport, 1
+    positioning), ``predicted_phase`` (1; 0, 1, or −1 undecided).
+
+    What is drawn below ``prefix`` (default ``/teleop``), from
+    ``teleop_rail.sdf`` (z up, the device axis along x):
+
+    - ``rail``: the linear device's rail, stretched along x to ``rail_limits``
+      (default: the SDF's 1.3 m, centred on 0, which holds the operator
+      model's ±0.55 m workspace); ``knob``: its carriage and hand knob at
+      ``device_position``.
+    - beside it, ``surface`` (the wooden surface, stretched like the rail) and
+      ``object``: the virtual 3 kg block at ``object_position``. Its colour is
+      the **recognised** phase (blue transport, orange positioning, grey
+      undecided); the collar around its base is the **true** phase in the same
+      colours -- when both agree, block and collar match.
+    - ``start_mark`` (grey) and ``target_mark`` (green, with a flag) at the
+      task's start and target positions.
+    - ``force``: a red arrow from the knob along ±x, ``FORCE_SCALE`` m per
+      newton, head included (clipped at ``MAX_DRAWN_FORCE``; hidden below
+      ``FORCE_DEADBAND``; a force shorter than the head draws the head alone).
+
+    Defined behaviour for bad values: a non-finite position hides that body
+    (knob, object) or mark; a non-finite force hides the arrow; a phase that
+    is not 0 or 1 counts as undecided (for the truth: the collar is hidden).
+
+    Every object is created in the constructor; publishing (a periodic publish
+    event every ``period`` s from ``offset``, and ``ForcedPublish``) only
+    moves, scales and shows/hides, so a Meshcat recording replays it -- no
+    work at the 1 kHz haptic rate. Colours are separate objects shown or
+    hidden (a recorded ``color`` does not replay, drake #20879). Recording
+    times are the context time plus
+    :data:`~intentsim.systems.meshcat_display.RECORDING_TIME_EPSILON`.
+    ``prefix`` is the Meshcat path owned (deleted and redrawn at
+    construction); ``set_view`` points the camera at the rail and hides
+    Meshcat's world axes.
+    """
+
+    def __init__(self, meshcat, period: float = 1.0 / 30.0, *,
+                 rail_limits: tuple[float, float] | None = None, prefix: str = "/teleop",
+                 offset: float = 0.0, set_view: bool = True):
+        super().__init__()
+        if not period > 0:
+            raise ValueError(f"period must be > 0, got {period!r}")
+        self._meshcat = meshcat
+        self._prefix = prefix.rstrip("/")
+        for name, size in [("object_position", 1), ("device_position", 1), ("hand_force", 1),
+                           ("task", 2), ("true_phase", 1), ("predicted_phase", 1)]:
+            self.DeclareVectorInputPort(name, size)
+        if not offset >= 0:
+            raise ValueError(f"offset must be >= 0, got {offset!r}")
+        self.DeclarePeriodicPublishEvent(period, offset, self._publish)
+        self.DeclareForcedPublishEvent(self._publish)
+        links = md.load_sdf_links(model_path("teleop_rail.sdf"))
+        md.require_links(links, LINKS, "teleop_rail.sdf")
+        self._links = links
+        self._create_objects(rail_limits)
+        if set_view:
+            self._set_view()
+
+    # -- construction -------------------------------------------------------------
+
+    def _create_objects(self, rail_limits) -> None:
+        meshcat, root, links = self._meshcat, self._prefix, self._links
+        meshcat.Delete(root)  # a visualiser owns its subtree: no stale objects from before
+        lo, hi = md.link_bounds(links["rail"])
+        if rail_limits is None:
+            rail_limits = (lo[0], hi[0])
+        rail_limits = tuple(float(v) for v in rail_limits)
+        if len(rail_limits) != 2 or not all(map(math.isfinite, rail_limits)) \
+                or not rail_limits[1] > rail_limits[0]:
+            raise ValueError(f"rail_limits must be (low, high) with low < high, got {rail_limits}")
+        self._rail_centre = 0.5 * (rail_limits[0] + rail_limits[1])
+        sx = (rail_limits[1] - rail_limits[0]) / (hi[0] - lo[0])
+        for name in ("rail", "surface"):  # stretched along x, centred on the limits
+            X = RigidTransform([self._rail_centre - sx * 0.5 * (lo[0] + hi[0]), 0, 0])
+            X = X @ links[name].X_ModelLink
+            meshcat.SetTransform(f"{root}/{name}", md.stretched(X, [sx, 1.0, 1.0]))
+            md.add_link(meshcat, f"{root}/{name}", links[name])
+        for name in ("knob", "start_mark", "target_mark"):
+            md.add_link(meshcat, f"{root}/{name}", links[name])
+        for phase, color in PHASE_COLORS.items():
+            md.add_link(meshcat, f"{root}/object/recognised/{_phase_name(phase)}",
+                        links["object"], color)
+        obj_lo, obj_hi = md.link_bounds(links["object"])
+        collar = Box(1.25 * (obj_hi[0] - obj_lo[0]), 1.25 * (obj_hi[1] - obj_lo[1]), 0.012)
+        for phase in (0, 1):
+            md.add_shape(meshcat, f"{root}/object/truth/{_phase_name(phase)}", collar,
+                         PHASE_COLORS[phase], [0, 0, obj_lo[2] + 0.006])
+        # the arrow starts at the hand: 2 cm below the knob's top (the ball's centre)
+        self._force_origin = links["knob"].X_ModelLink.translation() \
+            + [0, 0, md.link_bounds(links["knob"])[1][2] - 0.02]
+        # the shaft is a unit-length box scaled along x; the head rides at its end
+        width = 2 * FORCE_SHAFT_RADIUS
+        md.add_shape(meshcat, f"{root}/force/shaft/box", Box(1.0, width, width), FORCE_COLOR,
+                     [0.5, 0, 0])
+        # the cone's apex is at its origin, opening along +z: turned to open along −x
+        md.add_shape(meshcat, f"{root}/force/head/cone",
+                     MeshcatCone(FORCE_HEAD_LENGTH, 1.1 * width, 1.1 * width), FORCE_COLOR,
+                     RigidTransform(RotationMatrix.MakeYRotation(-math.pi / 2),
+                                    [FORCE_HEAD_LENGTH, 0, 0]))
+
+    def _set_view(self) -> None:
+        self._meshcat.SetProperty("/Axes", "visible", False)
+        target = np.array([self._rail_centre, 0.12, 0.0])
+        self._meshcat.SetCameraPose(target + CAMERA_OFFSET_W, target)
+
+    # -- publishing --------------------------------------------------------------------
+
+    def _publish(self, context) -> None:
+        time = context.get_time()
+        self._meshcat.SetSimulationTime(time)
+        t = time + md.RECORDING_TIME_EPSILON
+        device = md.scalar(self.GetInputPort("device_position").Eval(context))
+        start, target = np.asarray(self.GetInputPort("task").Eval(context), dtype=float)
+        for name, x in [("knob", device),
+                        ("object", md.scalar(self.GetInputPort("object_position").Eval(context))),
+                        ("start_mark", start), ("target_mark", target)]:
+            self._publish_along_rail(name, x, t)
+        self._publish_force(device, md.scalar(self.GetInputPort("hand_force").Eval(context)), t)
+        recognised = md.decode_index(self.GetInputPort("predicted_phase").Eval(context), 2)
+        truth = md.decode_index(self.GetInputPort("true_phase").Eval(context), 2)
+        for phase in PHASE_COLORS:
+            self._meshcat.SetProperty(
+                f"{self._prefix}/object/recognised/{_phase_name(phase)}", "visible",
+                phase == recognised, t)
+        for phase in (0, 1):
+            self._meshcat.SetProperty(f"{self._prefix}/object/truth/{_phase_name(phase)}",
+                                      "visible", phase == truth, t)
+
+    def _publish_along_rail(self, name: str, x: float, t: float) -> None:
+        path = f"{self._prefix}/{name}"
+        shown = math.isfinite(x)
+        if shown:
+            X = RigidTransform([x, 0, 0]) @ self._links[name].X_ModelLink
+            self._meshcat.SetTransform(path, X, t)
+        self._meshcat.SetProperty(path, "visible", shown, t)
+
+    def _publish_force(self, device: float, force: float, t: float) -> None:
+        path = f"{self._prefix}/force"
+        shown = math.isfinite(device) and math.isfinite(force) and abs(force) >= FORCE_DEADBAND
+        if shown:
+            R = RotationMatrix() if force >= 0 else RotationMatrix.MakeZRotation(math.pi)
+            X = RigidTransform(R, self._force_origin + [device, 0.0, 0.0])
+            self._meshcat.SetTransform(path, X, t)
+        length = FORCE_SCALE * min(abs(force), MAX_DRAWN_FORCE) if shown else 0.0
+        shaft = max(length - FORCE_HEAD_LENGTH, md.MIN_SCALE)
+        self._meshcat.SetProperty(f"{path}/shaft", "scale", [shaft, 1.0, 1.0], t)
+        self._meshcat.SetTransform(f"{path}/head", RigidTransform([shaft, 0, 0]), t)
+        self._meshcat.SetProperty(path, "visible", shown, t)
+
+
+def _phase_name(phase: int) -> str:
+    return {0: "transport", 1: "positioning", -1: "undecided"}[phase]
