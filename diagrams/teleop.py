@@ -1,0 +1,253 @@
+"""The teleoperation diagram: operator <-> admittance interface -> symbolizer -> [classifier].
+
+::
+
+    HumanOperator ─hand_force─▶ AdmittanceHapticInterface ─sensors─▶ HapticSymbolizer
+         ▲──────── device_state (state output: no algebraic loop) ─┘        │ symbol, symbol_count
+                                                                             ▼
+                                                             [classifier slot] ─▶ phase
+
+:func:`build_teleop_diagram` takes a :class:`~intentsim.diagrams.teleop_scenario.TeleopScenario`
+and returns the built diagram and its loggers; :func:`simulate_teleop` runs it
+and returns the logs as arrays (:class:`TeleopRun`).
+
+Exported output ports: ``hand_force``, ``sensors``, ``device_state``,
+``object_state``, ``true_phase``, ``task``, ``task_index``, ``symbol``,
+``symbol_count``, ``symbol_time`` and, with a classifier,
+``phase_probabilities``, ``predicted_phase``, ``log_likelihoods``.
+
+Every system runs on the 1 kHz haptic clock except the operator's task planner
+(``planner_period``); the loggers run at ``log_period`` (default 10 ms), and
+the symbol events are logged at the haptic rate so that none is lost.
+Loggers are periodic publishers: the row a logger records at ``t`` holds the
+state after the updates at ``t − 1 ms`` (Drake publishes before the discrete
+updates of the same tick), one tick behind at most.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import (
+    ConstantVectorSource,
+    Demultiplexer,
+    LogVectorOutput,
+    Multiplexer,
+    VectorLogSink,
+)
+
+from intentsim.diagrams import teleop_scenario as ts
+from intentsim.systems.admittance_haptic_interface import AdmittanceHapticInterface
+from intentsim.systems.haptic_symbolizer import HapticSymbolizer
+from intentsim.systems.human_operator import HumanOperator
+
+#: Signals logged at ``log_period``: (logger name, system name, port name).
+LOGGED_SIGNALS = (
+    ("sensors", "interface", "sensors"),
+    ("device_state", "interface", "device_state"),
+    ("object_state", "interface", "object_state"),
+    ("hand_force", "operator", "hand_force"),
+    ("true_phase", "operator", "true_phase"),
+    ("task_index", "operator", "task_index"),
+)
+CLASSIFIER_SIGNALS = ("phase_probabilities", "predicted_phase", "log_likelihoods")
+
+
+def load_phase_classifier(config: ts.HmmBank, symbolizer: HapticSymbolizer,
+                          symbolizer_config: ts.Symbolizer, scenario_dir: Path | None = None):
+    """The HmmClassifier of a ``!HmmBank`` classifier entry, checked against the symbolizer."""
+    from intentsim.models import model_path
+    from intentsim.systems.hmm_bank import load_bank
+    from intentsim.systems.hmm_classifier import HmmClassifier
+
+    if config.model:
+        path = Path(config.model)
+        if not path.is_absolute() and scenario_dir is not None and (scenario_dir / path).is_file():
+            path = scenario_dir / path
+    else:
+        path = model_path(ts.default_model_name(symbolizer_config))
+    bank = load_bank(path, kind="categorical")
+    if bank.n_classes != 2:
+        raise ValueError(f"{path}: a phase classifier needs 2 classes, got {bank.classes}")
+    if bank.n_features < symbolizer.num_symbols:
+        raise ValueError(f"{path}: the model knows {bank.n_features} symbols but the "
+                         f"symbolizer ({symbolizer_config.signals}) makes "
+                         f"{symbolizer.num_symbols}")
+    return HmmClassifier(bank, period=config.period, windows=tuple(config.windows),
+                         min_symbols=config.min_symbols or None)
+
+
+def build_teleop_diagram(scenario: ts.TeleopScenario, meshcat=None, *,
+                         scenario_dir: Path | None = None
+                         ) -> tuple[Diagram, dict[str, VectorLogSink]]:
+    """Build the scenario's diagram: ``(diagram, loggers)``.
+
+    ``meshcat`` (a ``pydrake.geometry.Meshcat``) adds the TeleopVisualizer;
+    without it the diagram is headless. ``scenario_dir`` resolves a relative
+    model path. Systems are named ``interface``, ``operator``, ``symbolizer``,
+    ``classifier`` (if any) and ``visualizer`` (if any).
+    """
+    scenario.validate()
+    builder = DiagramBuilder()
+    interface = builder.AddNamedSystem("interface", AdmittanceHapticInterface(
+        scenario.interface, initial_position=scenario.initial_position, seed=scenario.seed))
+    operator = builder.AddNamedSystem("operator", HumanOperator(
+        scenario.operator, seed=scenario.seed, planner_period=scenario.planner_period))
+    config = scenario.symbolizer
+    bands = config.bands()
+    symbolizer = builder.AddNamedSystem("symbolizer", HapticSymbolizer(
+        bands.thresholds, bands.hysteresis, signals=config.channel_indices(),
+        period=scenario.interface.period, nan_policy=config.nan_policy))
+    builder.Connect(operator.GetOutputPort("hand_force"), interface.GetInputPort("hand_force"))
+    builder.Connect(interface.GetOutputPort("device_state"),
+                    operator.GetInputPort("device_state"))
+    builder.Connect(interface.GetOutputPort("sensors"), symbolizer.GetInputPort("sensors"))
+    systems = {"interface": interface, "operator": operator, "symbolizer": symbolizer}
+
+    classifier = None
+    if isinstance(scenario.classifier, ts.HmmBank):
+        classifier = builder.AddNamedSystem("classifier", load_phase_classifier(
+            scenario.classifier, symbolizer, config, scenario_dir))
+        builder.Connect(symbolizer.GetOutputPort("symbol"), classifier.GetInputPort("symbol"))
+        builder.Connect(symbolizer.GetOutputPort("symbol_count"),
+                        classifier.GetInputPort("symbol_count"))
+        systems["classifier"] = classifier
+
+    for name, system in (("hand_force", operator), ("sensors", interface),
+                         ("device_state", interface), ("object_state", interface),
+                         ("true_phase", operator), ("task", operator),
+                         ("task_index", operator), ("symbol", symbolizer),
+                         ("symbol_count", symbolizer), ("symbol_time", symbolizer)):
+        builder.ExportOutput(system.GetOutputPort(name), name)
+    if classifier is not None:
+        for name in CLASSIFIER_SIGNALS:
+            builder.ExportOutput(classifier.GetOutputPort(name), name)
+
+    loggers: dict[str, VectorLogSink] = {}
+
+    def log(port, name, period):
+        loggers[name] = LogVectorOutput(port, builder, period)
+        loggers[name].set_name(f"log_{name}")
+
+    if scenario.log_period > 0:
+        for name, system, port in LOGGED_SIGNALS:
+            log(systems[system].GetOutputPort(port), name, scenario.log_period)
+        if classifier is not None:
+            for name in CLASSIFIER_SIGNALS:
+                log(classifier.GetOutputPort(name), name, scenario.log_period)
+    events = builder.AddNamedSystem("symbol_events", Multiplexer([1, 1, 1]))
+    for i, name in enumerate(("symbol_time", "symbol", "symbol_count")):
+        builder.Connect(symbolizer.GetOutputPort(name), events.get_input_port(i))
+    log(events.get_output_port(), "symbols", scenario.interface.period)
+
+    if meshcat is not None:
+        _add_visualizer(builder, meshcat, interface, operator, classifier)
+    diagram = builder.Build()
+    diagram.set_name("teleop")
+    return diagram, loggers
+
+
+def _add_visualizer(builder, meshcat, interface, operator, classifier) -> None:
+    from intentsim.systems.teleop_visualizer import TeleopVisualizer
+
+    viz = builder.AddNamedSystem("visualizer", TeleopVisualizer(meshcat))
+    for state, port in (("object_state", "object_position"),
+                        ("device_state", "device_position")):
+        demux = builder.AddNamedSystem(f"{port}_of_{state}", Demultiplexer([1, 1]))
+        builder.Connect(interface.GetOutputPort(state), demux.get_input_port())
+        builder.Connect(demux.get_output_port(0), viz.GetInputPort(port))
+    for name in ("hand_force", "task", "true_phase"):
+        builder.Connect(operator.GetOutputPort(name), viz.GetInputPort(name))
+    if classifier is not None:
+        builder.Connect(classifier.GetOutputPort("predicted_phase"),
+                        viz.GetInputPort("predicted_phase"))
+    else:  # no classifier: never decided
+        undecided = builder.AddNamedSystem("no_prediction", ConstantVectorSource([-1.0]))
+        builder.Connect(undecided.get_output_port(), viz.GetInputPort("predicted_phase"))
+
+
+@dataclasses.dataclass
+class TeleopRun:
+    """The logs of one run.
+
+    ``times`` are the logger's sample times; ``signals[name]`` has one row per
+    time (column vectors squeezed to 1-D). ``symbol_times``/``symbols`` are
+    every emitted symbol (exact emission times). ``wall_time`` (s) is the time
+    ``AdvanceTo`` took, ``realtime_factor`` simulated over wall-clock seconds.
+    """
+
+    scenario: ts.TeleopScenario
+    times: np.ndarray
+    signals: dict[str, np.ndarray]
+    symbol_times: np.ndarray
+    symbols: np.ndarray
+    wall_time: float
+    realtime_factor: float
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.signals[name]
+
+
+def symbol_events(log_data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Emitted symbols from the ``symbols`` log (3, N) rows: (times, symbols as ints).
+
+    A symbol is a row where ``symbol_count`` advanced; the logger runs at the
+    symbolizer's rate, so every emission is one such row.
+    """
+    t, symbol, count = log_data
+    new = np.diff(np.concatenate([[0.0], count])) > 0
+    return t[new].copy(), symbol[new].astype(int)
+
+
+def simulate_teleop(scenario: ts.TeleopScenario, *, built=None, simulator=None, meshcat=None,
+                    scenario_dir: Path | None = None) -> TeleopRun:
+    """Run ``scenario`` for its duration and return the logs.
+
+    ``built`` is a ``(diagram, loggers)`` pair to reuse (its seeds are reset to
+    ``scenario.seed``); otherwise the diagram is built (with ``meshcat``, if
+    given). ``simulator`` (of that diagram) lets a caller pace or record the run.
+    """
+    diagram, loggers = built or build_teleop_diagram(scenario, meshcat,
+                                                     scenario_dir=scenario_dir)
+    simulator = simulator or Simulator(diagram)
+    context = simulator.get_mutable_context()
+    _set_seed(diagram, context, scenario.seed)
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(scenario.duration)
+    wall = time.perf_counter() - start
+    signals, times = {}, np.zeros(0)
+    symbol_times, symbols = np.zeros(0), np.zeros(0, dtype=int)
+    for name, logger in loggers.items():
+        log = logger.FindLog(context)
+        if name == "symbols":
+            symbol_times, symbols = symbol_events(log.data())
+            continue
+        data = log.data().T
+        signals[name] = data[:, 0].copy() if data.shape[1] == 1 else data.copy()
+        times = log.sample_times().copy()
+    return TeleopRun(scenario, times, signals, symbol_times, symbols, wall,
+                     scenario.duration / wall if wall > 0 else float("inf"))
+
+
+def _set_seed(diagram: Diagram, context, seed: int) -> None:
+    for name in ("interface", "operator"):
+        system = diagram.GetSubsystemByName(name)
+        system.set_seed(system.GetMyMutableContextFromRoot(context), seed)
+
+
+def phase_segments(times: np.ndarray, phase: np.ndarray) -> list[tuple[float, float, int]]:
+    """Runs of constant phase: ``[(start, end, phase), ...]`` (end = next start or last time)."""
+    times, phase = np.asarray(times), np.asarray(phase)
+    if times.size == 0:
+        return []
+    change = np.flatnonzero(np.diff(phase) != 0) + 1
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change, [times.size - 1]])
+    return [(float(times[s]), float(times[e]), int(phase[s]))
+            for s, e in zip(starts, ends, strict=True)]

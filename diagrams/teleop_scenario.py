@@ -1,0 +1,166 @@
+"""Schema of a teleoperation scenario file (read with :func:`load_teleop_scenario`).
+
+(No ``from __future__ import annotations`` here: pydrake.common.yaml reads the
+field types at run time.)
+
+Example (every key optional; a misspelt key or a wrong type is an error naming it)::
+
+    seed: 0
+    duration: 60.0                  # simulated seconds
+    initial_position: 0.0           # m, where the object starts
+    interface:                      # intentsim.systems.haptic_friction.InterfaceParameters
+      friction: {mass: 3.0, static_coefficient: 0.5, kinetic_coefficient: 0.2}
+      sensors: {force_noise: 0.05}
+    operator: {stiffness_range: [400, 800]}   # ...operator_planning.OperatorParameters
+    symbolizer:
+      signals: [position, velocity, acceleration, force]   # Table I order
+      thresholds: [[0.01, 0.1, 0.5], [0.2, 0.6, 1.0], [1, 3, 6], [3, 10, 16]]
+      hysteresis: [0.0005, 0.05, 0.5, 0.3]
+    classifier: !HmmBank {model: ""}  # "" = the shipped model for these signals
+    # classifier: !NoClassifier {}
+    log_period: 0.01
+"""
+
+import dataclasses
+from pathlib import Path
+from typing import Union
+
+from intentsim.diagrams.scenario_io import ScenarioError, load_scenario
+from intentsim.systems import symbolize as sym
+from intentsim.systems.haptic_friction import InterfaceParameters
+from intentsim.systems.operator_planning import OperatorParameters
+
+#: Names of the interface's sensor channels, in the order of its ``sensors`` port.
+SENSOR_CHANNELS = sym.TABLE_I_SIGNALS
+#: Shipped models, by whether the symbols include the force signal.
+DEFAULT_MODEL = "teleop_hmm.npz"
+DEFAULT_MOTION_ONLY_MODEL = "teleop_hmm_motion_only.npz"
+
+
+@dataclasses.dataclass
+class Symbolizer:
+    """The feature extraction (section II): which channels, thresholds, hysteresis.
+
+    Rows of ``thresholds`` and entries of ``hysteresis`` follow ``signals``.
+    Defaults are Table I.
+    """
+
+    signals: list[str] = dataclasses.field(default_factory=lambda: list(sym.TABLE_I_SIGNALS))
+    thresholds: list[list[float]] = dataclasses.field(
+        default_factory=lambda: [list(row) for row in sym.TABLE_I_THRESHOLDS])
+    hysteresis: list[float] = dataclasses.field(
+        default_factory=lambda: list(sym.TABLE_I_HYSTERESIS))
+    nan_policy: str = "raise"
+
+    def channel_indices(self) -> tuple[int, ...]:
+        """Indices of ``signals`` in the interface's ``sensors`` port."""
+        unknown = [s for s in self.signals if s not in SENSOR_CHANNELS]
+        if unknown:
+            raise ValueError(f"unknown symbolizer signal(s) {unknown}; have {SENSOR_CHANNELS}")
+        if len(set(self.signals)) != len(self.signals):
+            raise ValueError(f"symbolizer signals repeat: {self.signals}")
+        return tuple(SENSOR_CHANNELS.index(s) for s in self.signals)
+
+    @property
+    def uses_force(self) -> bool:
+        return "force" in self.signals
+
+    def bands(self) -> sym.ClassBands:
+        """The validated thresholds and hysteresis (ValueError if inconsistent)."""
+        self.channel_indices()
+        if len(self.thresholds) != len(self.signals):
+            raise ValueError(f"{len(self.signals)} signals but {len(self.thresholds)} "
+                             f"threshold rows")
+        return sym.ClassBands(self.thresholds, self.hysteresis, self.nan_policy)
+
+    def motion_only(self) -> "Symbolizer":
+        """This symbolizer without the force signal (section IV.B's motion-only comparison)."""
+        keep = [i for i, s in enumerate(self.signals) if s != "force"]
+        return Symbolizer(signals=[self.signals[i] for i in keep],
+                          thresholds=[list(self.thresholds[i]) for i in keep],
+                          hysteresis=[self.hysteresis[i] for i in keep],
+                          nan_policy=self.nan_policy)
+
+
+@dataclasses.dataclass
+class HmmBank:
+    """Classifier: two categorical HMMs (transport, positioning), section III.
+
+    ``model`` is a bank file (``intentsim.systems.hmm_bank`` format), or empty
+    for the model shipped for the symbolizer's signals. ``period`` is how often
+    the classifier polls for new symbols; ``windows`` are section III.C's
+    window lengths; ``min_symbols`` symbols must arrive before the first
+    decision (0: the shortest window).
+    """
+
+    model: str = ""
+    period: float = 0.001
+    windows: list[int] = dataclasses.field(default_factory=lambda: [8, 10, 12])
+    min_symbols: int = 0
+
+
+@dataclasses.dataclass
+class NoClassifier:
+    """No phase classifier: the world and the symbolizer alone (e.g. to record data)."""
+
+
+Classifier = Union[HmmBank, NoClassifier]
+
+
+@dataclasses.dataclass
+class TeleopScenario:
+    seed: int = 0
+    #: Simulated time (s).
+    duration: float = 60.0
+    #: Where the object (and the device) start, m.
+    initial_position: float = 0.0
+    interface: InterfaceParameters = dataclasses.field(default_factory=InterfaceParameters)
+    operator: OperatorParameters = dataclasses.field(default_factory=OperatorParameters)
+    #: Period of the operator's task planner (s); the hand force itself is computed every tick.
+    planner_period: float = 0.005
+    symbolizer: Symbolizer = dataclasses.field(default_factory=Symbolizer)
+    classifier: Classifier = dataclasses.field(default_factory=HmmBank)
+    #: Period of the signal loggers (s); 0 disables them. Symbol events are always
+    #: logged at the haptic rate, so none is lost.
+    log_period: float = 0.01
+
+    def validate(self) -> None:
+        """ValueError for values the loader cannot catch by type (ranges, shapes)."""
+        self.interface.validate()
+        self.operator.validate()
+        self.symbolizer.bands()
+        if not self.duration > 0:
+            raise ValueError(f"duration must be > 0, got {self.duration}")
+        if not self.planner_period > 0 or self.log_period < 0:
+            raise ValueError("planner_period must be > 0 and log_period >= 0")
+        lo, hi = self.operator.workspace
+        if not lo <= self.initial_position <= hi:
+            raise ValueError(f"initial_position {self.initial_position} is outside the "
+                             f"workspace {self.operator.workspace}")
+        if isinstance(self.classifier, HmmBank):
+            c = self.classifier
+            if not c.period > 0 or not c.windows or min(c.windows) < 1 or c.min_symbols < 0:
+                raise ValueError("classifier: period > 0, windows >= 1, min_symbols >= 0")
+
+
+def load_teleop_scenario(path: str | Path | None = None,
+                         text: str | None = None) -> TeleopScenario:
+    """Read and validate a scenario file (or YAML text); no file gives the defaults."""
+    source = str(path) if path is not None else "<scenario text>"
+    if path is None and text is None:
+        scenario = TeleopScenario()
+    else:
+        try:
+            scenario = load_scenario(TeleopScenario, path=path, text=text)
+        except AssertionError as e:  # pydrake's loader asserts on a scalar given for a mapping
+            raise ScenarioError(f"{source}: wrong type: a mapping was expected, got {e}") from None
+    try:
+        scenario.validate()
+    except (ValueError, TypeError) as e:
+        raise ScenarioError(f"{source}: {e}") from None
+    return scenario
+
+
+def default_model_name(symbolizer: Symbolizer) -> str:
+    """The shipped model matching the symbolizer's signals."""
+    return DEFAULT_MODEL if symbolizer.uses_force else DEFAULT_MOTION_ONLY_MODEL

@@ -1,0 +1,135 @@
+"""AdmittanceHapticInterface: the 1-DOF haptic device under position-based admittance
+control, rendering a 3 kg virtual object with stick–slip friction."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import DiscreteStateIndex, EventStatus, LeafSystem
+
+from intentsim.systems import haptic_friction as hf
+
+#: Random stream id of the interface's sensor noise (the operator uses another).
+NOISE_STREAM = 1
+#: Ticks of sensor noise drawn at once (one generator per block, not per tick).
+NOISE_BLOCK = 1000
+_SEED = 4  # index of the seed in the internal state group
+
+
+class AdmittanceHapticInterface(LeafSystem):
+    """The haptic device, its inner position loop, the virtual object and the sensors,
+    stepped on the 1 kHz haptic clock (Stefanov et al., section IV.A, Fig. 8).
+
+    .. pydrake_system::
+
+        name: AdmittanceHapticInterface
+        input_ports:
+        - hand_force
+        output_ports:
+        - sensors
+        - device_state
+        - object_state
+
+    Every ``period`` (default 1 ms) the update (:func:`haptic_friction.admittance_tick`)
+    samples the sensors, lets the *measured* hand force drive the virtual object
+    (mass, stick–slip friction; exact within the tick), commands the device's
+    saturated PD position loop toward the object's new state, and moves the
+    device under that command and the *true* hand force (exact for the
+    zero-order-held forces, so no sub-steps). See :mod:`haptic_friction` for the
+    friction reading, the device and the sensor numbers.
+
+    Ports: ``hand_force`` (1, N, positive along +x) is the force the hand
+    applies to the knob. ``sensors`` (4) is the last sample ``(x, ẋ, ẍ, f_h)``:
+    encoder position (m, quantised), its backward difference (m/s), the
+    accelerometer (m/s², the device's mean acceleration over the last tick plus
+    noise) and the force sensor (N). ``device_state`` (2) and ``object_state``
+    (2) are the true position (m) and velocity (m/s) of the device and of the
+    virtual object. All outputs are state outputs: the interface has no direct
+    feedthrough, so a hand model may read ``device_state`` and feed
+    ``hand_force`` back without an algebraic loop.
+
+    Randomness: the sensor noise of tick ``k`` is a fixed function of the
+    ``seed`` held in the context's state (:meth:`set_seed`) and of ``k``:
+    row ``k % 1000`` of ``default_rng([seed, 1, k // 1000])``'s draws, so the
+    same seed gives bit-identical runs. A non-finite
+    hand force stops the simulation with a ValueError naming the time.
+    """
+
+    def __init__(self, params: hf.InterfaceParameters | None = None, *,
+                 initial_position: float = 0.0, seed: int = 0):
+        super().__init__()
+        self._params = params or hf.InterfaceParameters()
+        if not math.isfinite(initial_position):
+            raise ValueError(f"initial_position must be finite, got {initial_position}")
+        start = hf.initial_tick_state(float(initial_position))
+        self._hand_force = self.DeclareVectorInputPort("hand_force", 1)
+        self._sensors = int(self.DeclareDiscreteState([start[6], 0.0, 0.0, 0.0]))
+        self._device = int(self.DeclareDiscreteState([start[0], start[1]]))
+        # [object position, object velocity, device and object mean accelerations over
+        # the last tick, seed]: one group, so one read and one write per tick.
+        self._internal = int(self.DeclareDiscreteState([start[3], start[4], start[2], start[5],
+                                                        float(int(seed))]))
+        self.DeclarePeriodicDiscreteUpdateEvent(self._params.period, 0.0, self._update)
+        self.DeclareForcedDiscreteUpdateEvent(self._update)
+        self.DeclareStateOutputPort("sensors", DiscreteStateIndex(self._sensors))
+        self.DeclareStateOutputPort("device_state", DiscreteStateIndex(self._device))
+        self.DeclareVectorOutputPort(
+            "object_state", 2, self._calc_object_state,
+            prerequisites_of_calc={self.discrete_state_ticket(DiscreteStateIndex(self._internal))})
+        self._noise_cache: tuple[tuple[int, int], list] | None = None
+
+    @property
+    def params(self) -> hf.InterfaceParameters:
+        return self._params
+
+    def set_seed(self, context, seed: int) -> None:
+        """The seed of the sensor noise, held in ``context`` (with the state)."""
+        context.get_mutable_discrete_state(self._internal).SetAtIndex(_SEED, float(int(seed)))
+
+    def seed(self, context) -> int:
+        return int(context.get_discrete_state(self._internal).GetAtIndex(_SEED))
+
+    def set_initial_position(self, context, position: float) -> None:
+        """Put device, object and encoder at rest at ``position`` (m) in ``context``."""
+        s = hf.initial_tick_state(float(position))
+        self._write(context.get_mutable_discrete_state(), s, (s[6], 0.0, 0.0, 0.0),
+                    self.seed(context))
+
+    def tick_state(self, context) -> tuple[float, ...]:
+        """The state as :data:`haptic_friction.TICK_STATE_FIELDS`."""
+        sensors = context.get_discrete_state(self._sensors).value().tolist()
+        x_d, v_d = context.get_discrete_state(self._device).value().tolist()
+        x_o, v_o, a_d, a_o, _ = context.get_discrete_state(self._internal).value().tolist()
+        return (x_d, v_d, a_d, x_o, v_o, a_o, sensors[0], sensors[1])
+
+    def _noise(self, seed: int, step: int) -> tuple[float, float]:
+        key = (seed, step // NOISE_BLOCK)
+        if self._noise_cache is None or self._noise_cache[0] != key:
+            rng = np.random.default_rng([seed, NOISE_STREAM, key[1]])
+            self._noise_cache = (key, rng.standard_normal((NOISE_BLOCK, 2)).tolist())
+        return self._noise_cache[1][step % NOISE_BLOCK]
+
+    def _write(self, discrete_state, tick, sample, seed: int) -> None:
+        discrete_state.set_value(self._sensors, sample)
+        discrete_state.set_value(self._device, tick[0:2])
+        discrete_state.set_value(self._internal, (tick[3], tick[4], tick[2], tick[5], seed))
+
+    def _calc_object_state(self, context, output):
+        output.SetFromVector(context.get_discrete_state(self._internal).value()[:2])
+
+    def _update(self, context, discrete_state):
+        sensors = context.get_discrete_state(self._sensors).value().tolist()
+        x_d, v_d = context.get_discrete_state(self._device).value().tolist()
+        x_o, v_o, a_d, a_o, seed = context.get_discrete_state(self._internal).value().tolist()
+        t = context.get_time()
+        noise = self._noise(int(seed), round(t / self._params.period))
+        force = self._hand_force.Eval(context)[0]
+        try:
+            tick, sample = hf.admittance_tick((x_d, v_d, a_d, x_o, v_o, a_o, sensors[0],
+                                               sensors[1]), float(force), noise[0], noise[1],
+                                              self._params)
+        except ValueError as e:
+            raise ValueError(f"AdmittanceHapticInterface at t = {t:.6f} s: {e}") from None
+        self._write(discrete_state, tick, sample, seed)
+        return EventStatus.Succeeded()

@@ -1,0 +1,336 @@
+"""Pure core of the admittance haptic interface: stick–slip friction, the virtual
+object, the device's inner position loop, and its sensors (no Drake here).
+
+Friction model (Stefanov et al., section IV.A)::
+
+    f_f  = f_st + f_k + f_v
+    f_st = −f_h            while |f_h| <  μs·f_N   (stuck: static friction cancels the push)
+           0               once  |f_h| >= μs·f_N   (breakaway)
+    f_k  = −μk·f_N·sgn(ẋ)  while sliding
+    f_v  = −μv·ẋ
+
+with ``m = 3 kg``, ``μs = 0.5``, ``μk = 0.2``, ``μv = 0`` and the normal force
+``f_N = m·g`` as the breakaway threshold (``μs·m·g ≈ 14.7 N``).
+
+How the paper's ``f_k = μk·sgn(f_h)`` is read here: ``μk`` is a dimensionless
+coefficient like ``μs`` (whose use is ``μs·f_N``), so the kinetic force is
+``μk·f_N = 5.9 N``; taken literally it would be 0.2 N, negligible next to the
+14.7 N breakaway, which is not "steel on wood" (the paper's [19]). Table II
+agrees: a push of ~10.3 N gives ~1.5–1.6 m/s² (``(10.3 − 5.9)/3 ≈ 1.5``;
+with 0.2 N it would be 3.4). The force opposes the sliding *velocity*, not
+the push: the two agree while the hand accelerates the object but not while it
+brakes it, and ``sgn(f_h)`` there would make friction pull the object along
+(energy from nowhere). ``f_v = μv·ẋ`` likewise opposes the motion (``μv`` in
+N·s/m). The paper's ``f_h < μs·f_N`` is read on the magnitude ``|f_h|``
+(the object is 1-DOF and symmetric).
+
+Integration: the hand force is held over a tick (zero-order hold, the haptic
+clock), so the object's motion within a tick is a piecewise closed form
+(constant Coulomb force plus linear viscous damping). A sliding object whose
+velocity would change sign within the tick stops at the exact instant it does;
+it then sticks if the push is below the breakaway, else it breaks away the other
+way for the rest of the tick. So there is no chattering around zero velocity,
+and "stuck" is exactly ``velocity == 0``.
+
+The device is a mass with viscous damping driven by a saturated PD position loop
+(plus velocity and acceleration feed-forward of the reference) and by the hand;
+with both forces held over the tick it is a linear ODE, integrated exactly by
+the same closed form (no sub-steps needed, no integration error).
+"""
+
+# (No "from __future__ import annotations": pydrake.common.yaml reads field types at run time.)
+
+import dataclasses
+import math
+
+#: Below this λ = c·t/m the closed forms switch to their Taylor series (no 0/0).
+_SERIES_LAMBDA = 1e-4
+
+
+@dataclasses.dataclass
+class FrictionParameters:
+    """The virtual object and its friction (paper's values as defaults)."""
+
+    mass: float = 3.0  #: kg
+    static_coefficient: float = 0.5  #: μs (dimensionless)
+    kinetic_coefficient: float = 0.2  #: μk (dimensionless)
+    viscous_coefficient: float = 0.0  #: μv (N·s/m)
+    gravity: float = 9.81  #: m/s²
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """ValueError for a physically meaningless object."""
+        if not self.mass > 0 or not self.gravity > 0:
+            raise ValueError(f"mass and gravity must be > 0, got {self.mass}, {self.gravity}")
+        if min(self.static_coefficient, self.kinetic_coefficient, self.viscous_coefficient) < 0:
+            raise ValueError("friction coefficients must be >= 0")
+        if self.kinetic_coefficient > self.static_coefficient:
+            # Breakaway would then start a slide that the kinetic force stops at once.
+            raise ValueError(
+                f"kinetic coefficient {self.kinetic_coefficient} exceeds the static one "
+                f"{self.static_coefficient}")
+
+    @property
+    def normal_force(self) -> float:
+        """f_N = m·g (N), the paper's breakaway threshold basis."""
+        return self.mass * self.gravity
+
+    @property
+    def breakaway_force(self) -> float:
+        """μs·f_N (N): the push needed to break the object loose."""
+        return self.static_coefficient * self.normal_force
+
+    @property
+    def kinetic_force(self) -> float:
+        """μk·f_N (N): Coulomb friction while sliding."""
+        return self.kinetic_coefficient * self.normal_force
+
+
+def _phi(lam: float) -> tuple[float, float]:
+    """φ1 = (1 − e^−λ)/λ and φ2 = (λ − 1 + e^−λ)/λ², finite at λ → 0."""
+    if lam < _SERIES_LAMBDA:
+        return 1.0 - lam / 2.0 + lam * lam / 6.0, 0.5 - lam / 6.0 + lam * lam / 24.0
+    em1 = -math.expm1(-lam)
+    return em1 / lam, (lam - em1) / (lam * lam)
+
+
+def constant_force_motion(velocity: float, force: float, damping: float, mass: float,
+                          duration: float) -> tuple[float, float]:
+    """Motion of ``m·v̇ = force − damping·v`` over ``duration``: (displacement, end velocity).
+
+    Exact for a constant ``force`` and ``damping >= 0`` (``damping = 0`` is the
+    constant-acceleration limit).
+    """
+    lam = damping * duration / mass
+    phi1, phi2 = _phi(lam)
+    accel = force / mass
+    return (velocity * duration * phi1 + accel * duration * duration * phi2,
+            velocity * math.exp(-lam) + accel * duration * phi1)
+
+
+def time_to_stop(velocity: float, force: float, damping: float, mass: float) -> float:
+    """When ``m·v̇ = force − damping·v`` from ``velocity`` reaches v = 0 (inf: never)."""
+    if velocity == 0.0:
+        return 0.0
+    if force * velocity >= 0.0:  # pushed along (or coasting): never crosses zero
+        return math.inf
+    ratio = -damping * velocity / force  # >= 0
+    scale = math.log1p(ratio) / ratio if ratio > 1e-12 else 1.0 - ratio / 2.0
+    return -mass * velocity / force * scale
+
+
+def friction_force(applied_force: float, velocity: float, params: FrictionParameters) -> float:
+    """The friction f_f (N) on the object at one instant (for logs and tests)."""
+    if velocity == 0.0:
+        if abs(applied_force) < params.breakaway_force:
+            return -applied_force
+        return -math.copysign(params.kinetic_force, applied_force)
+    return (-math.copysign(params.kinetic_force, velocity)
+            - params.viscous_coefficient * velocity)
+
+
+def step_virtual_object(position: float, velocity: float, applied_force: float, dt: float,
+                        params: FrictionParameters) -> tuple[float, float, float]:
+    """Advance the object one tick under a held push: (position, velocity, mean acceleration).
+
+    ``velocity == 0`` means stuck. Raises ValueError for a non-finite push or
+    state (a NaN would otherwise freeze or fling the object silently).
+    """
+    if not (math.isfinite(applied_force) and math.isfinite(position)
+            and math.isfinite(velocity)):
+        raise ValueError(f"virtual object: non-finite input (force {applied_force}, "
+                         f"position {position}, velocity {velocity})")
+    if not dt > 0:
+        raise ValueError(f"dt must be > 0, got {dt}")
+    m, c = params.mass, params.viscous_coefficient
+    breakaway, kinetic = params.breakaway_force, params.kinetic_force
+    v0, v = velocity, velocity
+    if v == 0.0:
+        if abs(applied_force) < breakaway:
+            return position, 0.0, 0.0
+        direction = math.copysign(1.0, applied_force)
+    else:
+        direction = math.copysign(1.0, v)
+    remaining, displacement = dt, 0.0
+    net = applied_force - direction * kinetic
+    stop = time_to_stop(v, net, c, m)
+    if stop < remaining:
+        dx, _ = constant_force_motion(v, net, c, m, stop)
+        displacement += dx
+        remaining -= stop
+        v = 0.0
+        if abs(applied_force) < breakaway:
+            return position + displacement, 0.0, -v0 / dt
+        # The push exceeds the breakaway against the motion: slide back.
+        net = applied_force - math.copysign(kinetic, applied_force)
+    dx, v = constant_force_motion(v, net, c, m, remaining)
+    return position + displacement + dx, v, (v - v0) / dt
+
+
+@dataclasses.dataclass
+class DeviceParameters:
+    """The 1-DOF linear device and its inner position loop.
+
+    Defaults describe a tubular linear motor of the kind used in 1-DOF haptic
+    interfaces (e.g. a Copley ThrustTube TB25xx): ~1.5 kg moving mass (rod,
+    force sensor, knob), 10 N·s/m bearing and back-EMF damping, ±300 N peak force.
+    The PD gains give a ~18 Hz, ζ ≈ 0.7 position loop, well below the 500 Hz
+    Nyquist limit of the 1 kHz controller.
+    """
+
+    mass: float = 1.5  #: kg
+    damping: float = 10.0  #: N·s/m
+    force_limit: float = 300.0  #: N, actuator saturation
+    position_gain: float = 2.0e4  #: Kp, N/m
+    velocity_gain: float = 240.0  #: Kd, N·s/m
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """ValueError for a device that cannot exist."""
+        if not self.mass > 0 or self.damping < 0 or not self.force_limit > 0:
+            raise ValueError("device mass and force limit must be > 0, damping >= 0")
+        if self.position_gain < 0 or self.velocity_gain < 0:
+            raise ValueError("device gains must be >= 0")
+
+
+def position_loop_command(reference_position: float, reference_velocity: float,
+                          reference_acceleration: float, measured_position: float,
+                          measured_velocity: float, params: DeviceParameters) -> float:
+    """The saturated actuator force (N) of the inner position loop."""
+    command = (params.position_gain * (reference_position - measured_position)
+               + params.velocity_gain * (reference_velocity - measured_velocity)
+               + params.mass * reference_acceleration)
+    return min(max(command, -params.force_limit), params.force_limit)
+
+
+def step_device(position: float, velocity: float, actuator_force: float, hand_force: float,
+                dt: float, params: DeviceParameters) -> tuple[float, float, float]:
+    """Advance the device one tick: (position, velocity, mean acceleration)."""
+    dx, v = constant_force_motion(velocity, actuator_force + hand_force, params.damping,
+                                  params.mass, dt)
+    return position + dx, v, (v - velocity) / dt
+
+
+@dataclasses.dataclass
+class SensorParameters:
+    """Sensor models, with the hardware numbers behind the defaults.
+
+    * Encoder: 1 µm resolution (an interpolated incremental linear encoder, e.g.
+      a Renishaw RGH24 read head, or a ThrustTube's sin/cos encoder interpolated);
+      no other noise.
+    * Velocity: the backward difference of the encoder, unfiltered by default
+      (``velocity_cutoff_hz = 0``). The paper differentiates position and avoids
+      low-pass filters for their delay; with 1 µm counts at 1 kHz the
+      quantisation noise is ±1 mm/s, 50× below the velocity hysteresis of Table I
+      (0.05 m/s), so a filter would buy nothing but lag. A first-order low-pass
+      can be switched on.
+    * Accelerometer: σ = 0.05 m/s² white noise: a MEMS part's floor (ADXL203:
+      110 µg/√Hz ≈ 0.03 m/s² over a 500 Hz bandwidth) plus some rod vibration.
+    * Force sensor: σ = 0.05 N white noise: 0.1 % of a 50 N single-axis
+      strain-gauge load cell with its amplifier (ATI Nano/Mini transducers are
+      quieter, ~0.01–0.02 N).
+
+    Why not σ = ε/1.5 of Table I (0.33 m/s², 0.2 N)? White noise at 1 kHz with a
+    band of only ±1.5σ chatters: a signal resting on a threshold crosses the band
+    every few tens of samples, which the paper says its hysteresis prevents. So
+    Table I's ε must be several σ of the paper's (partly unknown) noise; with the
+    numbers above, Table I's ε are 6–10 σ, and
+    :func:`~intentsim.systems.symbolize.hysteresis_from_noise` on a steady-state
+    recording gives the smaller 1.5·σ values (see the evaluation report).
+    """
+
+    encoder_resolution: float = 1e-6  #: m per count (0: ideal)
+    velocity_cutoff_hz: float = 0.0  #: Hz, low-pass on the differentiated position (0: none)
+    accelerometer_noise: float = 0.05  #: m/s², standard deviation
+    force_noise: float = 0.05  #: N, standard deviation
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """ValueError for negative resolutions or noise levels."""
+        if min(self.encoder_resolution, self.velocity_cutoff_hz, self.accelerometer_noise,
+               self.force_noise) < 0:
+            raise ValueError("sensor parameters must be >= 0")
+
+
+def quantize(value: float, resolution: float) -> float:
+    """An encoder reading: ``value`` rounded to a multiple of ``resolution`` (0: exact)."""
+    return resolution * round(value / resolution) if resolution > 0 else value
+
+
+def velocity_filter_gain(cutoff_hz: float, dt: float) -> float:
+    """The gain α of ``v ← v + α(v_raw − v)``, a first-order low-pass (1: no filter)."""
+    if cutoff_hz <= 0:
+        return 1.0
+    return dt / (dt + 1.0 / (2.0 * math.pi * cutoff_hz))
+
+
+@dataclasses.dataclass
+class InterfaceParameters:
+    """Everything the admittance tick needs."""
+
+    friction: FrictionParameters = dataclasses.field(default_factory=FrictionParameters)
+    device: DeviceParameters = dataclasses.field(default_factory=DeviceParameters)
+    sensors: SensorParameters = dataclasses.field(default_factory=SensorParameters)
+    period: float = 1e-3  #: s, the haptic clock
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """Validate every part (call after editing fields, e.g. from a YAML file)."""
+        self.friction.validate()
+        self.device.validate()
+        self.sensors.validate()
+        if not self.period > 0:
+            raise ValueError(f"period must be > 0, got {self.period}")
+
+
+#: Layout of the flat tick state (tuples keep the 1 kHz loop free of numpy overhead).
+TICK_STATE_FIELDS = ("device_position", "device_velocity", "device_acceleration",
+                     "object_position", "object_velocity", "object_acceleration",
+                     "encoder", "measured_velocity")
+
+
+def initial_tick_state(position: float) -> tuple[float, ...]:
+    """The interface at rest at ``position``: device, object and encoder agree."""
+    return (position, 0.0, 0.0, position, 0.0, 0.0, position, 0.0)
+
+
+def admittance_tick(state: tuple[float, ...], hand_force: float, accel_noise: float,
+                    force_noise: float, params: InterfaceParameters
+                    ) -> tuple[tuple[float, ...], tuple[float, float, float, float]]:
+    """One haptic tick of position-based admittance control.
+
+    At the tick: read the sensors (encoder, differentiated velocity, accelerometer
+    = the device's mean acceleration over the last tick, force sensor = hand force
+    + noise); the measured force drives the virtual object over the tick
+    (admittance); the PD loop, fed back from the encoder and the differentiated
+    velocity as a real controller is, commands the device toward the object's new
+    state; the device moves under that command and the true hand force. The
+    force sensor sits between knob and rod, so it reads the hand force (knob
+    mass neglected). ``accel_noise`` and ``force_noise`` are standard-normal draws.
+
+    Returns the new state (:data:`TICK_STATE_FIELDS`) and the sensor sample
+    ``(x, ẋ, ẍ, f_h)`` taken at the tick.
+    """
+    if not math.isfinite(hand_force):
+        raise ValueError(f"admittance interface: hand force is {hand_force}")
+    dt, sensors = params.period, params.sensors
+    x_d, v_d, a_d, _, v_o, _, encoder_prev, v_meas_prev = state
+    x_o = state[3]
+    encoder = quantize(x_d, sensors.encoder_resolution)
+    raw_velocity = (encoder - encoder_prev) / dt
+    alpha = velocity_filter_gain(sensors.velocity_cutoff_hz, dt)
+    v_meas = v_meas_prev + alpha * (raw_velocity - v_meas_prev)
+    a_meas = a_d + sensors.accelerometer_noise * accel_noise
+    f_meas = hand_force + sensors.force_noise * force_noise
+    x_o, v_o, a_o = step_virtual_object(x_o, v_o, f_meas, dt, params.friction)
+    command = position_loop_command(x_o, v_o, a_o, encoder, v_meas, params.device)
+    x_d, v_d, a_d = step_device(x_d, v_d, command, hand_force, dt, params.device)
+    return (x_d, v_d, a_d, x_o, v_o, a_o, encoder, v_meas), (encoder, v_meas, a_meas, f_meas)

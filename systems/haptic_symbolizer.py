@@ -1,0 +1,103 @@
+"""HapticSymbolizer: event-based 8-bit symbols from the haptic sensor signals."""
+
+from __future__ import annotations
+
+import math
+
+from pydrake.systems.framework import DiscreteStateIndex, EventStatus, LeafSystem
+
+from intentsim.systems import symbolize as sym
+
+
+class HapticSymbolizer(LeafSystem):
+    """Amplitude classes with hysteresis per signal, concatenated into one symbol,
+    emitted only when some class changes (Stefanov et al., section II; the rule
+    and the bit layout are those of :mod:`symbolize`, which tests call directly).
+
+    .. pydrake_system::
+
+        name: HapticSymbolizer
+        input_ports:
+        - sensors
+        output_ports:
+        - symbol
+        - symbol_count
+        - symbol_time
+        - classes
+
+    Every ``period`` (default 1 ms, the haptic clock) the system reads
+    ``sensors`` (``num_inputs`` channels, default 4: x, ẋ, ẍ, f_h) and
+    classifies the channels listed in ``signals`` (default all four; e.g.
+    ``(0, 1, 2)`` for motion only). The first sample, and every later sample
+    where some class changes, emits a symbol: ``symbol`` (1, integer held as a
+    float), ``symbol_count`` (1, number of symbols so far: 1 after the first
+    sample, so a consumer sees each new symbol as a new count) and
+    ``symbol_time`` (1, s, the time of the update that emitted it). ``classes``
+    (one per signal) are the current classes (−1 before the first sample). All
+    outputs are state outputs.
+
+    A NaN sample stops the simulation with a ValueError naming the signal and
+    time (``nan_policy="raise"``) or keeps that signal's class
+    (``nan_policy="hold"``).
+    """
+
+    def __init__(self, thresholds=sym.TABLE_I_THRESHOLDS, hysteresis=sym.TABLE_I_HYSTERESIS,
+                 *, signals=None, num_inputs: int = 4, period: float = 1e-3,
+                 nan_policy: str = "raise"):
+        super().__init__()
+        self._bands = sym.ClassBands(thresholds, hysteresis, nan_policy)
+        if signals is None:
+            signals = tuple(range(self._bands.num_signals))
+        self._signals = tuple(int(i) for i in signals)
+        if len(self._signals) != self._bands.num_signals:
+            raise ValueError(f"{len(self._signals)} signals selected but thresholds for "
+                             f"{self._bands.num_signals}")
+        if any(not 0 <= i < num_inputs for i in self._signals):
+            raise ValueError(f"signals {self._signals} must index the {num_inputs} inputs")
+        if not (math.isfinite(period) and period > 0):
+            raise ValueError(f"period must be > 0, got {period}")
+        self._sensors = self.DeclareVectorInputPort("sensors", num_inputs)
+        self._symbol = int(self.DeclareDiscreteState(1))
+        self._count = int(self.DeclareDiscreteState(1))
+        self._time = int(self.DeclareDiscreteState(1))
+        self._classes = int(self.DeclareDiscreteState([-1.0] * self._bands.num_signals))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareForcedDiscreteUpdateEvent(self._update)
+        self.DeclareStateOutputPort("symbol", DiscreteStateIndex(self._symbol))
+        self.DeclareStateOutputPort("symbol_count", DiscreteStateIndex(self._count))
+        self.DeclareStateOutputPort("symbol_time", DiscreteStateIndex(self._time))
+        self.DeclareStateOutputPort("classes", DiscreteStateIndex(self._classes))
+
+    @property
+    def bands(self) -> sym.ClassBands:
+        return self._bands
+
+    @property
+    def signals(self) -> tuple[int, ...]:
+        return self._signals
+
+    @property
+    def num_symbols(self) -> int:
+        """Symbols the layout can produce (2^(S·k))."""
+        return self._bands.num_symbols
+
+    def _update(self, context, discrete_state):
+        old = context.get_discrete_state(self._classes).value().tolist()
+        sample = self._sensors.Eval(context).tolist()
+        values = [sample[i] for i in self._signals]
+        t = context.get_time()
+        try:
+            if old[0] < 0:
+                new = self._bands.initial_classes(values)
+            else:
+                new = self._bands.next_classes([int(c) for c in old], values)
+        except ValueError as e:
+            raise ValueError(f"HapticSymbolizer at t = {t:.6f} s: {e}") from None
+        if list(new) == old:
+            return EventStatus.DidNothing()
+        count = context.get_discrete_state(self._count).GetAtIndex(0) + 1.0
+        discrete_state.set_value(self._classes, [float(c) for c in new])
+        discrete_state.set_value(self._symbol, [float(self._bands.pack(new))])
+        discrete_state.set_value(self._count, [count])
+        discrete_state.set_value(self._time, [t])
+        return EventStatus.Succeeded()

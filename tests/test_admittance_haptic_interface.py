@@ -1,0 +1,103 @@
+"""AdmittanceHapticInterface in isolation."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
+from intentsim.systems import haptic_friction as hf
+from intentsim.systems.admittance_haptic_interface import AdmittanceHapticInterface
+
+
+def step(system, context, force):
+    system.get_input_port(0).FixValue(context, [force])
+    values = system.AllocateDiscreteVariables()
+    system.CalcForcedDiscreteVariableUpdate(context, values)
+    context.SetDiscreteState(values)
+
+
+def test_ports_and_default_state():
+    system = AdmittanceHapticInterface(initial_position=0.1)
+    assert [system.get_input_port(i).get_name() for i in range(system.num_input_ports())] == [
+        "hand_force"]
+    assert [system.get_output_port(i).get_name()
+            for i in range(system.num_output_ports())] == ["sensors", "device_state",
+                                                          "object_state"]
+    context = system.CreateDefaultContext()
+    np.testing.assert_allclose(system.GetOutputPort("sensors").Eval(context), [0.1, 0, 0, 0])
+    np.testing.assert_allclose(system.GetOutputPort("device_state").Eval(context), [0.1, 0])
+    np.testing.assert_allclose(system.GetOutputPort("object_state").Eval(context), [0.1, 0])
+    # State outputs only: no direct feedthrough, so a hand may close the loop.
+    assert not system.HasAnyDirectFeedthrough()
+
+
+def test_update_matches_the_pure_tick():
+    system = AdmittanceHapticInterface(seed=7)
+    context = system.CreateDefaultContext()
+    state = hf.initial_tick_state(0.0)
+    noise = np.random.default_rng([7, 1, 0]).standard_normal((1000, 2))
+    for k in range(5):
+        context.SetTime(k * 1e-3)
+        step(system, context, 20.0)
+        state, sample = hf.admittance_tick(state, 20.0, noise[k, 0], noise[k, 1],
+                                           system.params)
+        np.testing.assert_array_equal(system.GetOutputPort("sensors").Eval(context), sample)
+        np.testing.assert_array_equal(system.GetOutputPort("object_state").Eval(context),
+                                      state[3:5])
+
+
+def test_seed_changes_the_noise_only():
+    a, b = AdmittanceHapticInterface(seed=1), AdmittanceHapticInterface(seed=1)
+    ca, cb = a.CreateDefaultContext(), b.CreateDefaultContext()
+    b.set_seed(cb, 2)
+    step(a, ca, 1.0)
+    step(b, cb, 1.0)
+    sa, sb = a.GetOutputPort("sensors").Eval(ca), b.GetOutputPort("sensors").Eval(cb)
+    assert sa[3] != sb[3]  # force noise differs
+    assert sa[0] == sb[0]  # the encoder has no noise
+    assert b.seed(cb) == 2
+
+
+def simulate(force, duration, **kwargs):
+    builder = DiagramBuilder()
+    interface = builder.AddSystem(AdmittanceHapticInterface(**kwargs))
+    source = builder.AddSystem(ConstantVectorSource([force]))
+    builder.Connect(source.get_output_port(), interface.get_input_port(0))
+    logs = {name: LogVectorOutput(interface.GetOutputPort(name), builder, 1e-3)
+            for name in ("sensors", "device_state", "object_state")}
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(duration)
+    return {name: log.FindLog(simulator.get_context()).data().T for name, log in logs.items()}
+
+
+def test_stuck_below_breakaway_in_closed_loop():
+    logs = simulate(10.0, 0.5)
+    assert np.all(logs["object_state"] == 0.0)
+    assert np.max(np.abs(logs["device_state"][:, 0])) < 1e-3  # the PD holds it (10 N / Kp)
+
+
+def test_device_tracks_the_sliding_object():
+    logs = simulate(20.0, 0.4)  # up to 1.9 m/s, faster than any hand
+    accel = (20.0 - hf.FrictionParameters().kinetic_force) / 3.0
+    obj = logs["object_state"]
+    assert obj[-1, 1] == pytest.approx(accel * 0.4, rel=0.01)  # noisy force sensor
+    # The PD loop's transient after the breakaway jump (~1.2 mm), then its damping error
+    # b·v/Kp = 0.5 mm per m/s plus about a tick of motion.
+    lag = np.abs(logs["device_state"][:, 0] - obj[:, 0])
+    assert np.all(lag < 1.5e-3 + 0.5e-3 * np.abs(obj[:, 1]))
+    sensors = logs["sensors"]
+    assert np.mean(sensors[100:, 2]) == pytest.approx(accel, rel=0.02)  # accelerometer
+    assert np.mean(sensors[100:, 3]) == pytest.approx(20.0, abs=0.02)  # force sensor
+    # The encoder is quantised to 1 µm.
+    np.testing.assert_allclose(sensors[:, 0] * 1e6, np.round(sensors[:, 0] * 1e6), atol=1e-6)
+
+
+def test_non_finite_force_is_an_error():
+    system = AdmittanceHapticInterface()
+    context = system.CreateDefaultContext()
+    with pytest.raises(ValueError, match="hand force is nan"):
+        step(system, context, math.nan)

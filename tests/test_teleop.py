@@ -1,0 +1,107 @@
+"""The teleoperation diagram end to end (short runs)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from intentsim.diagrams import teleop_scenario as ts
+from intentsim.diagrams.teleop import (
+    build_teleop_diagram,
+    phase_segments,
+    simulate_teleop,
+    symbol_events,
+)
+from intentsim.systems import symbolize as sym
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    scenario = dataclasses.replace(ts.TeleopScenario(), duration=4.0, log_period=0.001)
+    return simulate_teleop(scenario)
+
+
+def test_builds_with_named_ports_and_no_algebraic_loop():
+    diagram, loggers = build_teleop_diagram(ts.TeleopScenario())
+    names = {diagram.get_output_port(i).get_name() for i in range(diagram.num_output_ports())}
+    assert {"hand_force", "sensors", "device_state", "object_state", "true_phase", "task",
+            "task_index", "symbol", "symbol_count", "phase_probabilities", "predicted_phase",
+            "log_likelihoods"} <= names
+    assert {"sensors", "true_phase", "predicted_phase", "symbols"} <= set(loggers)
+    assert "classifier" in diagram.GetGraphvizString()
+    context = diagram.CreateDefaultContext()
+    diagram.GetOutputPort("hand_force").Eval(context)  # evaluates without a loop
+
+
+def test_end_to_end(short_run):
+    run = short_run
+    assert run.times[0] == 0.0 and run.times[-1] == pytest.approx(4.0)
+    assert run.symbols.size > 10
+    assert np.all(np.diff(run.symbol_times) > 0)
+    assert np.all((run.symbols >= 0) & (run.symbols < 256))
+    # The symbols are those of the logged sensors (the symbolizer reads the previous tick).
+    expected = sym.symbolize(run.times, run["sensors"], sym.TABLE_I_THRESHOLDS,
+                             sym.TABLE_I_HYSTERESIS)
+    np.testing.assert_array_equal(run.symbols, [s for _, s in expected])
+    predicted = run["predicted_phase"]
+    assert set(np.unique(predicted)) <= {-1.0, 0.0, 1.0}
+    assert predicted[-1] in (0.0, 1.0)  # decided once 8 symbols have arrived
+    assert np.mean(predicted == run["true_phase"]) > 0.5
+    assert np.all(np.isfinite(run["log_likelihoods"]))
+    np.testing.assert_allclose(run["phase_probabilities"].sum(axis=1), 1.0)
+    # The object moved and the device followed it.
+    x = run["object_state"][:, 0]
+    assert np.ptp(x) > 0.1
+    assert np.max(np.abs(run["device_state"][:, 0] - x)) < 5e-3
+
+
+def test_seeded_and_reproducible():
+    base = dataclasses.replace(ts.TeleopScenario(), duration=1.5,
+                               classifier=ts.NoClassifier())
+    a = simulate_teleop(base)
+    built = build_teleop_diagram(base)
+    b = simulate_teleop(base, built=built)
+    c = simulate_teleop(dataclasses.replace(base, seed=9), built=built)  # reseeded diagram
+    np.testing.assert_array_equal(a["sensors"], b["sensors"])
+    assert not np.array_equal(a["sensors"], c["sensors"])
+    assert "predicted_phase" not in a.signals
+
+
+def test_motion_only_symbols_have_no_force_bits():
+    base = ts.TeleopScenario()
+    scenario = dataclasses.replace(base, duration=2.0,
+                                   symbolizer=base.symbolizer.motion_only())
+    run = simulate_teleop(scenario)
+    assert run.symbols.size and np.all(run.symbols < 64)
+
+
+def test_model_symbol_mismatch_is_an_error(tmp_path):
+    from intentsim.models import model_path
+
+    base = ts.TeleopScenario()
+    scenario = dataclasses.replace(
+        base, classifier=ts.HmmBank(model=str(model_path(ts.DEFAULT_MOTION_ONLY_MODEL))))
+    with pytest.raises(ValueError, match="knows 64 symbols"):
+        build_teleop_diagram(scenario)
+
+
+def test_phase_segments_and_symbol_events():
+    t = np.arange(6.0)
+    assert phase_segments(t, np.array([0, 0, 1, 1, 1, 0])) == [(0.0, 2.0, 0), (2.0, 5.0, 1),
+                                                             (5.0, 5.0, 0)]
+    assert phase_segments(np.zeros(0), np.zeros(0)) == []
+    log = np.array([[0.0, 0.001, 0.002, 0.003], [0, 64, 64, 128], [1, 2, 2, 3]])
+    times, symbols = symbol_events(log)
+    np.testing.assert_array_equal(times, [0.0, 0.001, 0.003])
+    np.testing.assert_array_equal(symbols, [0, 64, 128])
+
+
+def test_with_meshcat():
+    from intentsim.diagrams.meshcat_playback import make_meshcat
+
+    meshcat = make_meshcat(port=0)
+    scenario = dataclasses.replace(ts.TeleopScenario(), duration=0.2)
+    diagram, _ = build_teleop_diagram(scenario, meshcat)
+    assert diagram.HasSubsystemNamed("visualizer")
+    run = simulate_teleop(scenario, built=(diagram, _))
+    assert run.times.size

@@ -1,0 +1,69 @@
+"""Online metrics of the teleoperation evaluation (and the whole protocol, slow)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from intentsim.diagrams import teleop_evaluation as te
+from intentsim.diagrams import teleop_scenario as ts
+from intentsim.diagrams.cli import main
+from intentsim.diagrams.teleop import TeleopRun
+
+
+def make_run(true, predicted, symbol_times=(), dt=0.1):
+    times = np.arange(len(true)) * dt
+    signals = {"true_phase": np.asarray(true, float),
+               "predicted_phase": np.asarray(predicted, float)}
+    return TeleopRun(ts.TeleopScenario(), times, signals, np.asarray(symbol_times, float),
+                     np.zeros(len(symbol_times), int), 1.0, 1.0)
+
+
+def test_detection_latencies():
+    t = np.arange(12) * 0.1
+    true = np.array([0, 0, 0, 1, 1, 1, 1, 0, 0, 0, 1, 1])
+    pred = np.array([-1, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0])
+    latencies, missed = te.detection_latencies(t, true, pred)
+    # change to 1 at 0.3 found at 0.5; to 0 at 0.7 found at 0.8; to 1 at 1.0 never.
+    assert latencies == pytest.approx([0.2, 0.1])
+    assert missed == 1
+    # Already right at the change: latency 0.
+    assert te.detection_latencies(t[:4], [0, 0, 1, 1], [1, 1, 1, 1])[0] == [0.0]
+
+
+def test_online_metrics_and_pooling():
+    run = make_run([0, 0, 0, 1, 1, 1, 1, 1, 1, 1], [-1, 0, 0, 0, 0, 1, 1, 1, 1, 0],
+                   symbol_times=[0.05, 0.45, 0.85])
+    m = te.online_metrics(run)
+    assert m["recognition_rate"] == pytest.approx(0.6)  # undecided counts as wrong
+    assert m["undecided_fraction"] == pytest.approx(0.1)
+    assert m["latencies_s"] == pytest.approx([0.2])
+    assert m["mean_detection_latency_s"] == pytest.approx(0.2)
+    # Decisions after the symbols: rows 1 (0, right), 5 (1, right), 9 (0, wrong).
+    assert m["symbol_recognition_rate"] == pytest.approx(2 / 3)
+    other = te.online_metrics(make_run([1] * 10, [1] * 10, symbol_times=[0.0]))
+    pooled = te.pooled([m, other], [10, 30])
+    assert pooled["recognition_rate"] == pytest.approx((0.6 * 10 + 30) / 40)
+    assert pooled["mean_detection_latency_s"] == pytest.approx(0.2)
+    assert pooled["phase_changes"] == 1 and pooled["missed_changes"] == 0
+
+
+def test_steady_state_hysteresis_is_1_5_sigma_of_the_sensors():
+    scenario = ts.TeleopScenario()
+    eps = te.steady_state_hysteresis(scenario, duration=1.0)
+    sensors = scenario.interface.sensors
+    assert eps[0] == 0.0 and eps[1] == 0.0  # at rest the encoder does not move
+    assert eps[2] == pytest.approx(1.5 * sensors.accelerometer_noise, rel=0.1)
+    assert eps[3] == pytest.approx(1.5 * sensors.force_noise, rel=0.1)
+
+
+@pytest.mark.slow
+def test_evaluate_command(tmp_path):
+    out = tmp_path / "report.json"
+    assert main(["evaluate", "teleop", "--json", str(out), "--figures", str(tmp_path)]) == 0
+    report = json.loads(out.read_text())
+    for key in ("offline_cv_accuracy", "online_recognition_rate", "motion_only_online_rate",
+                "mean_detection_latency_s", "motion_only_mean_detection_latency_s"):
+        assert 0 <= report[key] <= 10
+    assert report["offline_cv_accuracy"] >= 0.95
+    assert len(list(tmp_path.glob("*.png"))) == 4
