@@ -1,0 +1,748 @@
+"""Weight functions ("cues") of the intent particle filter, and the cue interface.
+
+Sharif et al., section 2.3: the measurement likelihood is a product of weight
+functions, one per cue (eq. 8), each made heavy-tailed by a constant (eq. 9),
+
+    p(z_t | x_t)  ∝  Π_i (ε_i + w_i(x_t)).
+
+A **cue** is any object with this small interface (duck-typed; subclass
+:class:`IntentCue` for the defaults)::
+
+    name: str                                   # for messages and logs
+    input_ports: tuple[tuple[str, int], ...]    # extra vector inputs it reads (default none)
+    history_length: int                         # measurements it needs kept (default 0)
+
+    def prepare(self, history: MeasurementHistory, scene: Scene) -> object | None: ...
+    def log_weight(self, params, particles: np.ndarray) -> np.ndarray: ...
+
+``prepare`` runs once per time step, from the measurements only (curve fits,
+mixture means: everything that does not depend on a particle). It returns the
+parameters that ``log_weight`` needs, or ``None`` when the cue has nothing to
+say at this step (the cue is then a constant factor and is skipped).
+``log_weight`` runs once per filter iteration: ``particles`` is ``(M, 3)`` with
+columns ``[p_x, p_y, t_a]`` (metres on Γ, metres on Γ, seconds) and it returns
+``log(ε_i + w_i)`` for each particle, shape ``(M,)``, up to an additive constant.
+It must be vectorised over particles; ``-inf`` is allowed (the resampler copes).
+Optionally a cue also has ``weight(params, particles)`` returning ``ε_i + w_i``
+itself (linear, positive): when every active cue has it the filter multiplies
+linear weights, which saves a log and an exp per cue and iteration (the
+paper's three cues do; they are the fast path).
+
+A cue that needs a signal other than the hand position (gaze, EMG) lists it in
+``input_ports``: :class:`~intentsim.systems.intent_particle_filter.IntentParticleFilter`
+then declares a vector input port of that name and size, and hands its current
+value to ``prepare`` as ``history.inputs[name]`` (``None`` when the port is not
+connected). For example, a gaze cue that prefers particles near the point on Γ
+the user looks at::
+
+    class GazeCue(IntentCue):
+        name = "gaze"
+        input_ports = (("gaze_point", 3),)   # scene frame, metres
+
+        def __init__(self, std=0.05, epsilon=0.1):
+            self.std, self.epsilon = std, epsilon
+
+        def prepare(self, history, scene):
+            gaze = history.inputs.get("gaze_point")
+            if gaze is None or not np.all(np.isfinite(gaze)):
+                return None
+            return scene.to_plane(gaze)[:2]
+
+        def log_weight(self, params, particles):
+            d2 = ((particles[:, :2] - params) ** 2).sum(axis=1) / self.std**2
+            return np.log(self.epsilon + np.exp(-0.5 * d2))
+
+    IntentParticleFilter(scene, cues=[*default_cues(params), GazeCue()])
+
+Conventions shared by the three cues of the paper (choices where the paper is
+silent, argued in each class):
+
+- **Kernels, not densities.** ``N(x; μ, Σ)`` in eqs. 13 and 20 is used as the
+  Gaussian kernel ``exp(-½ (x-μ)ᵀ Σ⁻¹ (x-μ))`` with peak 1, and the mixture
+  weights λ0^i of eq. 14 are normalised to sum to 1. So every w_i lies in
+  ``[0, 1]`` like W_b of eq. 18 does, and ε_i is a dimensionless floor relative
+  to a perfect match. With normalised densities ε_i would carry the units of
+  the density and change meaning whenever Σ changes.
+- **Q+1 instants.** Eqs. 13, 14 and 20 sum over ``i = t-Q, ..., t`` (``Q+1``
+  components, weights λ0^0 ... λ0^Q); with fits over the last T points each,
+  that uses exactly the last T+Q measurements, which is why the paper's filter
+  needs T+Q steps before its first inference.
+- **Eq. 17 as two cues.** "W_b^[k] if H in R_k, else W_r" is
+  :class:`TrajectoryCue` (silent while the newest hand position is in a region)
+  plus :class:`ItemProximityCue` (silent outside every region); together they
+  are exactly eq. 17, and either can be dropped or replaced on its own.
+- **Geometry in the Γ frame** of :class:`~intentsim.systems.scene.Scene`:
+  history points are Γ-frame positions, ``n̂`` is the Γ frame's z axis (toward
+  the user), so ``v·n̂ = v_z`` and the signed distance to Γ is ``H_z``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from intentsim.systems.scene import Scene
+
+#: Regimes of eq. 12 (codes used in :class:`CurveFeatures` consumers).
+OUTWARDS, PARALLEL, INWARDS, UNFITTED = 1, 0, -1, 2
+
+
+#: Columns of a per-instant feature row (see :func:`instant_features`).
+FEATURE_COLUMNS = 15
+(_F_TIME, _F_POS, _F_FITTED, _F_VEL, _F_C1, _F_C1OK, _F_C2, _F_C2OK, _F_FILLED) = (
+    0, slice(1, 4), 4, slice(5, 8), slice(8, 10), 10, slice(11, 13), 13, 14)
+
+
+class CurveFeatures:
+    """Per-instant curve-fit quantities of section 2.3, newest instant first.
+
+    Row ``i`` (``i = 0 ... L-1``) is instant ``t - i`` of eq. 13, where
+    ``L = min(instants, number of measurements)``. Everything is in the Γ frame.
+    An instant is ``fitted`` when T measurements up to it exist; the other
+    fields of an unfitted instant are zero / ``False``. Built from the rows of
+    :func:`instant_features`; the array views are made on first access, and
+    :attr:`rows` gives the same numbers as lists of floats for fast scalar code.
+    """
+
+    __slots__ = ("array", "_rows")
+
+    def __init__(self, array: np.ndarray):
+        self.array = np.asarray(array, dtype=float).reshape(-1, FEATURE_COLUMNS)
+        self._rows = None
+
+    @classmethod
+    def from_rows(cls, rows: np.ndarray) -> CurveFeatures:
+        """From feature rows (L, FEATURE_COLUMNS) as :func:`instant_features` makes them."""
+        return cls(rows)
+
+    def __len__(self) -> int:
+        return self.array.shape[0]
+
+    @property
+    def rows(self) -> list:
+        """The rows as lists of floats.
+
+        Columns: ``[t_i, H(3), fitted, v(3), c1(2), c1_ok, c2(2), c2_ok, filled]``.
+        """
+        if self._rows is None:
+            self._rows = self.array.tolist()
+        return self._rows
+
+    @property
+    def times(self) -> np.ndarray:
+        """(L,) seconds: when the hand was at ``positions[i]``."""
+        return self.array[:, _F_TIME]
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(L, 3) H_i, the measured hand position."""
+        return self.array[:, _F_POS]
+
+    @property
+    def fitted(self) -> np.ndarray:
+        """(L,) bool: T measurements up to instant i exist."""
+        return self.array[:, _F_FITTED] > 0.5
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """(L, 3) v_i, the derivative of the 2nd-order fit at instant i (m/s)."""
+        return self.array[:, _F_VEL]
+
+    @property
+    def linear_crossing(self) -> np.ndarray:
+        """(L, 2) c_{1,i} on Γ."""
+        return self.array[:, _F_C1]
+
+    @property
+    def linear_ok(self) -> np.ndarray:
+        """(L,) bool: the 1st-order fit meets Γ."""
+        return self.array[:, _F_C1OK] > 0.5
+
+    @property
+    def quadratic_crossing(self) -> np.ndarray:
+        """(L, 2) c_{2,i} on Γ."""
+        return self.array[:, _F_C2]
+
+    @property
+    def quadratic_ok(self) -> np.ndarray:
+        """(L,) bool: the 2nd-order fit enters Γ ahead of the hand (see instant_features)."""
+        return self.array[:, _F_C2OK] > 0.5
+
+    def regimes(self, threshold: float) -> np.ndarray:
+        """s_i of eq. 12 (OUTWARDS/PARALLEL/INWARDS; UNFITTED where no fit exists)."""
+        vn = self.velocities[:, 2]
+        out = np.where(vn > threshold, OUTWARDS, np.where(vn < -threshold, INWARDS, PARALLEL))
+        return np.where(self.fitted, out, UNFITTED)
+
+
+class MeasurementHistory:
+    """What a cue sees at one time step: the kept measurements, oldest first.
+
+    ``times`` (n,) seconds and ``points`` (n, 3) Γ-frame metres hold only *valid*
+    measurements (an invalid one never enters the history), so "the last T
+    points" of the paper are the last T real points. ``now`` is the time of the
+    current step; ``inputs`` maps each extra input port of a cue to its value.
+    Curve features are computed once per step and shared by all cues
+    (:meth:`curve_features` memoises them; the filter pre-seeds the memo with
+    the features it keeps in its state, so only the newest instant is ever fitted).
+    """
+
+    __slots__ = ("times", "points", "now", "inputs", "_cache")
+
+    def __init__(self, times, points, now: float, inputs: Mapping | None = None):
+        self.times = np.asarray(times, dtype=float).reshape(-1)
+        self.points = np.asarray(points, dtype=float).reshape(-1, 3)
+        if self.times.shape[0] != self.points.shape[0]:
+            raise ValueError(f"times ({self.times.shape[0]}) and points "
+                             f"({self.points.shape[0]}) differ in length")
+        self.now = float(now)
+        self.inputs = dict(inputs) if inputs else {}
+        self._cache: dict = {}
+
+    @property
+    def size(self) -> int:
+        return self.times.shape[0]
+
+    @property
+    def newest(self) -> np.ndarray | None:
+        """The newest hand position (Γ frame), or ``None`` for an empty history."""
+        return self.points[-1] if self.size else None
+
+    def region(self, scene: Scene) -> int:
+        """:func:`region_index` of the newest point (memoised): k if in R_k, else -1."""
+        key = ("region", id(scene))
+        found = self._cache.get(key)
+        if found is None:
+            found = region_index(scene, self.newest)
+            self._cache[key] = found
+        return found
+
+    def curve_features(self, fit_points: int, instants: int) -> CurveFeatures:
+        """:func:`curve_features` of this history (memoised per argument pair)."""
+        key = (fit_points, instants)
+        found = self._cache.get(key)
+        if found is None:
+            found = curve_features(self.times, self.points, fit_points, instants)
+            self._cache[key] = found
+        return found
+
+    def seed_curve_features(self, fit_points: int, instants: int, features: CurveFeatures):
+        """Pre-fill the memo (the filter's cached features, equal to a fresh computation)."""
+        self._cache[(fit_points, instants)] = features
+
+
+def curve_features(times, points, fit_points: int, instants: int) -> CurveFeatures:
+    """The per-instant features of the last ``instants`` measurements, newest first.
+
+    Row i is :func:`instant_features` of the ``fit_points`` measurements ending
+    at measurement ``n-1-i`` (unfitted when fewer exist).
+    """
+    t = np.asarray(times, dtype=float).reshape(-1)
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    n = t.shape[0]
+    length = min(int(instants), n)
+    rows = np.empty((length, FEATURE_COLUMNS))
+    for i in range(length):
+        end = n - i
+        start = max(0, end - fit_points)
+        rows[i] = instant_features(t[start:end], p[start:end], fit_points)
+    return CurveFeatures.from_rows(rows)
+
+
+#: Cache of least-squares projectors keyed by the quantised sample offsets.
+_PROJECTORS: dict = {}
+_PROJECTOR_CACHE_SIZE = 512
+#: Sample times enter the fits quantised to this (seconds, relative to the newest
+#: sample of the window), so a projector is a function of its cache key alone and
+#: results never depend on what ran before.
+TIME_QUANTUM = 1e-9
+
+
+def _projectors(offsets: np.ndarray):
+    """(linear (2, T), quadratic (3, T) least-squares projectors, span) for quantised offsets.
+
+    Time is centred on the newest sample and scaled by the window span
+    (s in [-1, 0]) so the problem is well conditioned. The projectors are
+    pseudo-inverses (SVD), so duplicate or constant times (rank-deficient fits)
+    give the minimum-norm solution -- zero slope for constant times -- instead
+    of raising. Cached: computed once per distinct set of offsets.
+    """
+    key = offsets.tobytes()
+    found = _PROJECTORS.get(key)
+    if found is not None:
+        return found
+    span_us = float(-offsets[0])
+    span = span_us * TIME_QUANTUM if span_us > 0 else 1.0
+    s = offsets * (TIME_QUANTUM / span)
+    vander = np.stack([np.ones_like(s), s, s * s], axis=1)  # (T, 3)
+    quad = np.linalg.pinv(vander)
+    lin = np.linalg.pinv(vander[:, :2])
+    if len(_PROJECTORS) >= _PROJECTOR_CACHE_SIZE:
+        _PROJECTORS.clear()
+    found = (lin, quad, span)
+    _PROJECTORS[key] = found
+    return found
+
+
+def instant_features(times, points, fit_points: int) -> np.ndarray:
+    """Curve-fit features of one instant: the newest of ``times``/``points``.
+
+    ``times`` (n,) and ``points`` (n, 3, Γ frame) end at the instant i; the
+    instant is *fitted* when ``n >= fit_points`` (the last ``fit_points`` are
+    used). Fit ``H(τ) = a0 + a1 τ`` and ``H(τ) = b0 + b1 τ + b2 τ²`` (each
+    coordinate, τ the time relative to t_i) by least squares. Then
+
+    - ``v_i = b1`` (the tangent at instant i, Fig. 3): the newest slope of the
+      2nd-order fit, which does not lag like the 1st-order slope (the average
+      velocity over the window);
+    - ``c_{1,i}``: the point where the line meets Γ (``z = 0``); missing when
+      the line is parallel to Γ;
+    - ``c_{2,i}``: where the parabola meets Γ. It has two real roots or none
+      (one when b2 = 0: then it is the line). The paper keeps "the one in the
+      direction of hand velocity" and writes ``v_i·(H_i - c_{2,i}) > 0``; the
+      words and Fig. 3 mean the point *ahead* of the hand, i.e.
+      ``v_i·(c_{2,i} - H_i) > 0``, which is what is used. A parabola has an
+      entry and an exit root, and the exit (where the fitted curve would come
+      back out of Γ towards the user) can pass that test too -- for a hand
+      already behind Γ it is the only one ahead, possibly metres away -- so a
+      root must also be an *entry*: the curve crosses Γ moving inwards there
+      (``dz/dτ < 0``), i.e. where the hand intercepts Γ. If two roots qualify,
+      the one nearest in time is kept.
+
+    Returns a row of :data:`FEATURE_COLUMNS` floats
+    ``[t_i, H(3), fitted, v(3), c1(2), c1_ok, c2(2), c2_ok, 1]``. Degenerate
+    input is defined behaviour, never an exception: duplicate or constant
+    times give zero velocity (a stationary hand); collinear points are fine
+    (b2 = 0, c2 = c1).
+    """
+    row = np.zeros(FEATURE_COLUMNS)
+    n = len(times)
+    if n == 0:
+        return row
+    row[_F_TIME] = times[-1]
+    row[_F_POS] = points[-1]
+    row[_F_FILLED] = 1.0
+    if n < fit_points or fit_points < 3:
+        return row
+    tw = times[n - fit_points:]
+    pw = points[n - fit_points:]
+    offsets = np.rint((tw - tw[-1]) * (1.0 / TIME_QUANTUM)).astype(np.int64)
+    lin_proj, quad_proj, span = _projectors(offsets)
+    lin = lin_proj @ pw  # (2, 3)
+    quad = quad_proj @ pw  # (3, 3)
+    velocity = quad[1] / span
+    row[_F_FITTED] = 1.0
+    row[_F_VEL] = velocity
+    ok, c1 = _line_crossing(lin)
+    if ok:
+        row[_F_C1OK] = 1.0
+        row[_F_C1] = c1
+    ok, c2 = _parabola_crossing(quad, points[-1], velocity)
+    if ok:
+        row[_F_C2OK] = 1.0
+        row[_F_C2] = c2
+    return row
+
+
+def _line_crossing(coef):
+    """Where ``a0 + a1 s`` meets z = 0: (ok, (x, y))."""
+    a0z, a1z = float(coef[0, 2]), float(coef[1, 2])
+    if not abs(a1z) > 1e-12 * max(1.0, abs(a0z)):
+        return False, (0.0, 0.0)
+    s = -a0z / a1z
+    return True, (float(coef[0, 0] + coef[1, 0] * s), float(coef[0, 1] + coef[1, 1] * s))
+
+
+def _parabola_crossing(coef, position, velocity):
+    """Where ``b0 + b1 s + b2 s²`` enters z = 0 ahead of the hand: (ok, (x, y))."""
+    (x0, y0, c), (x1, y1, b), (x2, y2, a) = coef.tolist()
+    hx, hy, hz = position.tolist()
+    vx, vy, vz = velocity.tolist()
+    tiny = 1e-12 * max(1.0, abs(c))  # coefficients at rounding level are zero
+    if abs(a) <= tiny:
+        a = 0.0
+        if abs(b) <= tiny:
+            return False, (0.0, 0.0)
+    disc = b * b - 4.0 * a * c
+    if not disc >= 0.0:
+        return False, (0.0, 0.0)
+    q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+    roots = []
+    if q != 0.0:
+        roots.append(c / q)
+        if a != 0.0:
+            roots.append(q / a)
+    elif a != 0.0:  # b = 0 and disc = 0: c = 0, the double root s = 0
+        roots.append(0.0)
+    best, best_s = None, math.inf
+    for s in roots:
+        if not math.isfinite(s):
+            continue
+        if b + 2.0 * a * s >= 0.0:  # an exit: the curve leaves Γ towards the user
+            continue
+        x = x0 + x1 * s + x2 * s * s
+        y = y0 + y1 * s + y2 * s * s
+        ahead = vx * (x - hx) + vy * (y - hy) - vz * hz
+        if ahead > 0.0 and abs(s) < best_s:
+            best, best_s = (x, y), abs(s)
+    if best is None:
+        return False, (0.0, 0.0)
+    return True, best
+
+
+@functools.lru_cache(maxsize=64)
+def _regions(scene: Scene) -> tuple:
+    """Item centres in the Γ frame as tuples, and the squared region radius."""
+    return tuple(map(tuple, scene.items_in_plane_frame.tolist())), scene.region_radius**2
+
+
+def region_index(scene: Scene, point) -> int:
+    """Index k of the region R_k holding the Γ-frame ``point``, else -1 (eq. 17).
+
+    R_k is the sphere of ``scene.region_radius`` around item k's centre; the
+    scene guarantees the spheres are disjoint, so at most one holds the point.
+    """
+    if point is None:
+        return -1
+    px, py, pz = (float(v) for v in point)
+    if not (math.isfinite(px) and math.isfinite(py) and math.isfinite(pz)):
+        return -1
+    centres, radius2 = _regions(scene)
+    for k, (cx, cy, cz) in enumerate(centres):
+        if (px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2 <= radius2:
+            return k
+    return -1
+
+
+def mixture_weights(decay: float, count: int) -> np.ndarray:
+    """λ0^i for i = 0 ... count-1 (newest first), normalised to sum to 1 (eq. 14)."""
+    w = decay ** np.arange(count, dtype=float)
+    return w / w.sum()
+
+
+def _check_positive(value, what):
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{what} must be a positive number, got {value!r}")
+    return float(value)
+
+
+def _check_epsilon(value, what):
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        raise ValueError(f"{what} must be a number >= 0, got {value!r}")
+    return float(value)
+
+
+def _log_eps_plus(epsilon: float, w: np.ndarray) -> np.ndarray:
+    """log(ε + w) in place on ``w`` (ε > 0: never -inf)."""
+    w += epsilon
+    return np.log(w, out=w)
+
+
+def _log_mixture(log_kernels: np.ndarray, log_mix: np.ndarray) -> np.ndarray:
+    """log Σ_i exp(log_kernels[:, i] + log_mix[i]) without underflow, shape (M,)."""
+    a = log_kernels + log_mix
+    top = a.max(axis=1)
+    top = np.where(np.isfinite(top), top, 0.0)
+    with np.errstate(divide="ignore"):
+        return top + np.log(np.exp(a - top[:, None]).sum(axis=1))
+
+
+class IntentCue:
+    """Base class of cues (the interface is documented in the module docstring).
+
+    A subclass implements ``prepare`` and ``log_weight``. It may also implement
+    ``weight(params, particles)`` returning ``ε_i + w_i`` itself (linear, > 0):
+    when every active cue has it, the filter multiplies linear weights instead
+    of adding logs (faster; it falls back to ``log_weight`` if the product
+    underflows).
+    """
+
+    name: str = "cue"
+    input_ports: tuple[tuple[str, int], ...] = ()
+    history_length: int = 0
+
+    def prepare(self, history: MeasurementHistory, scene: Scene):  # pragma: no cover
+        raise NotImplementedError
+
+    def log_weight(self, params, particles: np.ndarray) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        fields = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if not k.startswith("_"))
+        return f"{type(self).__name__}({fields})"
+
+
+class _CurveCue(IntentCue):
+    """Shared settings of the two cues built on the curve fits (T, Q, λ0, θ)."""
+
+    def __init__(self, fit_points, mixture_instants, decay, regime_threshold):
+        if not (isinstance(fit_points, int) and fit_points >= 3):
+            raise ValueError(f"fit_points (T) must be an integer >= 3, got {fit_points!r}")
+        if not (isinstance(mixture_instants, int) and mixture_instants >= 0):
+            raise ValueError(
+                f"mixture_instants (Q) must be an integer >= 0, got {mixture_instants!r}"
+            )
+        if not (isinstance(decay, (int, float)) and 0.0 < decay <= 1.0):
+            raise ValueError(f"decay (λ0) must be in (0, 1], got {decay!r}")
+        self.fit_points = fit_points
+        self.mixture_instants = mixture_instants
+        self.decay = float(decay)
+        self.regime_threshold = _check_epsilon(regime_threshold, "regime_threshold (θ)")
+        self.history_length = fit_points + mixture_instants
+
+    def _features(self, history: MeasurementHistory) -> CurveFeatures:
+        return history.curve_features(self.fit_points, self.mixture_instants + 1)
+
+
+class TrajectoryCue(_CurveCue):
+    """W_r, the trajectory weight function (eqs. 12-16), off inside a region R_k.
+
+    Per instant i of the last Q+1: if the hand moves inwards (``v_i·n̂ < -θ``,
+    eq. 12) the mixture mean ``j_i`` is the 2nd-order crossing ``c_{2,i}``, or
+    ``c_{1,i}`` when that does not exist (eq. 15); otherwise (outwards,
+    parallel, or no crossing at all) it is the hand's projection on Γ (eq. 16).
+    An instant with fewer than T measurements behind it cannot be fitted: it is
+    treated as carrying no direction information, like the parallel case, and
+    also uses the projection. Then
+    ``W_r(p) = Σ_i ω_i exp(-½ (p - j_i)ᵀ Σ_r⁻¹ (p - j_i))`` with ``ω_i ∝ λ0^i``
+    (eqs. 13-14), over the particle's ``(p_x, p_y)``.
+
+    Eq. 17: when the newest hand position lies in a region R_k, W_r is replaced
+    by the item-proximity weight; with ``replaced_in_regions`` (the default)
+    this cue then returns ``None`` and :class:`ItemProximityCue` takes over.
+    """
+
+    name = "trajectory"
+
+    def __init__(
+        self,
+        std=(0.04, 0.04),
+        epsilon: float = 0.05,
+        fit_points: int = 20,
+        mixture_instants: int = 5,
+        decay: float = 0.99,
+        regime_threshold: float = 0.03,
+        replaced_in_regions: bool = True,
+    ):
+        super().__init__(fit_points, mixture_instants, decay, regime_threshold)
+        std = [float(v) for v in std]
+        if len(std) != 2:
+            raise ValueError(f"trajectory std (Σ_r) needs 2 values (x, y), got {std}")
+        for v in std:
+            _check_positive(v, "trajectory std (Σ_r)")
+        self.std = std
+        self.epsilon = _check_epsilon(epsilon, "trajectory epsilon (ε_r)")
+        self.replaced_in_regions = bool(replaced_in_regions)
+        # Coordinates are scaled by sqrt(½)/σ, so a squared distance is already ½ d².
+        self._scale = math.sqrt(0.5) / np.asarray(std)
+        self._scale_xy = tuple(self._scale.tolist())
+        self._mixture = [None] + [
+            mixture_weights(self.decay, n) for n in range(1, mixture_instants + 2)
+        ]
+
+    def means(self, history: MeasurementHistory) -> tuple[np.ndarray, np.ndarray]:
+        """The mixture means j_i (L, 2) and regimes s_i (L,), newest first."""
+        f = self._features(history)
+        regimes = f.regimes(self.regime_threshold)
+        means = f.positions[:, :2].copy()  # eq. 16
+        inwards = regimes == INWARDS
+        use_c2 = inwards & f.quadratic_ok
+        use_c1 = inwards & ~f.quadratic_ok & f.linear_ok
+        means[use_c2] = f.quadratic_crossing[use_c2]
+        means[use_c1] = f.linear_crossing[use_c1]
+        return means, regimes
+
+    def _scaled_means(self, features: CurveFeatures):
+        """:meth:`means` scaled by sqrt(½)/σ, as two lists (scalar code: L <= Q+1 is small)."""
+        limit = -self.regime_threshold
+        sx, sy = self._scale_xy
+        xs, ys = [], []
+        for r in features.rows:
+            if r[4] > 0.5 and r[7] < limit:  # fitted, inwards (eq. 12)
+                if r[13] > 0.5:  # c2 exists (eq. 15)
+                    xs.append(r[11] * sx)
+                    ys.append(r[12] * sy)
+                    continue
+                if r[10] > 0.5:  # else c1
+                    xs.append(r[8] * sx)
+                    ys.append(r[9] * sy)
+                    continue
+            xs.append(r[1] * sx)  # projection (eq. 16)
+            ys.append(r[2] * sy)
+        return xs, ys
+
+    def prepare(self, history, scene):
+        if history.size == 0:
+            return None
+        if self.replaced_in_regions and history.region(scene) >= 0:
+            return None
+        xs, ys = self._scaled_means(self._features(history))
+        mix = self._mixture[len(xs)]
+        return np.array(xs), np.array(ys), mix, np.log(mix)
+
+    def _half_d2(self, params, particles):
+        jx, jy = params[0], params[1]
+        dx = (particles[:, 0] * self._scale[0])[:, None] - jx  # (M, L)
+        dy = (particles[:, 1] * self._scale[1])[:, None] - jy
+        dx *= dx
+        dy *= dy
+        dx += dy
+        return dx
+
+    def weight(self, params, particles):
+        """``ε_r + W_r`` per particle, (M,)."""
+        e = self._half_d2(params, particles)
+        np.negative(e, out=e)
+        w = np.exp(e, out=e).dot(params[2])
+        w += self.epsilon
+        return w
+
+    def log_weight(self, params, particles):
+        if self.epsilon > 0.0:
+            return np.log(self.weight(params, particles))
+        e = self._half_d2(params, particles)
+        return _log_mixture(-e, params[3])
+
+
+class ItemProximityCue(IntentCue):
+    """W_b^[k], the item-proximity weight (eq. 18), active only inside R_k (eq. 17).
+
+    ``W_b(p) = 1 / (1 + C_b ((p_x - o_x)² + (p_y - o_y)²))`` where ``o`` is item
+    k's centre projected on Γ and k is the region holding the newest hand
+    position. Outside every region the cue returns ``None`` (no factor).
+    """
+
+    name = "item_proximity"
+
+    def __init__(self, gain: float = 1111.0, epsilon: float = 0.05):
+        self.gain = _check_positive(gain, "proximity gain (C_b)")
+        self.epsilon = _check_epsilon(epsilon, "proximity epsilon (ε_b)")
+
+    def prepare(self, history, scene):
+        if history.size == 0:
+            return None
+        k = history.region(scene)
+        if k < 0:
+            return None
+        return scene.items_on_plane[k].copy()
+
+    def weight(self, params, particles):
+        """``ε_b + W_b`` per particle, (M,)."""
+        dx = particles[:, 0] - params[0]
+        dy = particles[:, 1] - params[1]
+        dx *= dx
+        dy *= dy
+        dx += dy
+        dx *= self.gain
+        dx += 1.0
+        w = np.reciprocal(dx, out=dx)
+        w += self.epsilon
+        return w
+
+    def log_weight(self, params, particles):
+        return np.log(self.weight(params, particles))  # W_b > 0: finite even for ε = 0
+
+
+class TimeToArriveCue(_CurveCue):
+    """W_e, the time-to-arrive weight function (eqs. 19-20).
+
+    Eq. 19 writes ``t_{a,i} = H_{z,i} / (v_i·n̂) - t_elapsed``. With n̂ pointing
+    at the user (the paper's z axis, Fig. 1) an approaching hand has
+    ``H_z > 0`` and ``v·n̂ < 0``, so the quotient is *negative*; the time the hand
+    needs to cover the distance ``H_z`` to Γ at its current speed is
+    ``H_z / (-v·n̂)``. The reading used here, per instant i of the last Q+1:
+
+    - hand on or behind Γ (``H_z + arrival_depth <= 0``): it has arrived,
+      ``t_{a,i} = 0`` whatever its velocity;
+    - hand in front and moving inwards (``v·n̂ < -θ``, the regime of eq. 12):
+      ``t_{a,i} = (H_z + arrival_depth) / (-v·n̂) - (t - t_i)``, clipped to
+      ``[0, max_time]``;
+    - otherwise (parallel: ``v·n̂ ≈ 0`` makes the quotient explode; outwards:
+      the hand is not coming; unfitted: no velocity) the instant has no
+      component.
+
+    ``arrival_depth`` (metres behind Γ, default 0) moves the arrival surface
+    from Γ itself (the paper's definition of t_a, eq. 1) to a parallel plane
+    deeper in, e.g. the items' depth if "arrival" is to mean touching the item.
+    The remaining components' weights λ0^i are renormalised; with none, the cue
+    returns ``None``. ``W_e(t_a) = Σ_i ω_i exp(-½ (t_a - t_{a,i})² / σ_e²)``.
+    """
+
+    name = "time_to_arrive"
+
+    def __init__(
+        self,
+        std: float = 0.4,
+        epsilon: float = 0.05,
+        fit_points: int = 20,
+        mixture_instants: int = 5,
+        decay: float = 0.99,
+        regime_threshold: float = 0.03,
+        max_time: float = 5.0,
+        arrival_depth: float = 0.0,
+    ):
+        super().__init__(fit_points, mixture_instants, decay, regime_threshold)
+        self.std = _check_positive(std, "time-to-arrive std (Σ_e)")
+        self.epsilon = _check_epsilon(epsilon, "time-to-arrive epsilon (ε_e)")
+        self.max_time = _check_positive(max_time, "max_time")
+        if not (isinstance(arrival_depth, (int, float)) and math.isfinite(arrival_depth)):
+            raise ValueError(f"arrival_depth must be a finite number, got {arrival_depth!r}")
+        self.arrival_depth = float(arrival_depth)
+        self._scale = math.sqrt(0.5) / self.std
+
+    def targets(self, history: MeasurementHistory) -> tuple[np.ndarray, np.ndarray]:
+        """(t_{a,i} (L,), has_component (L,)), newest first; see the class docstring."""
+        f = self._features(history)
+        depth = f.positions[:, 2] + self.arrival_depth
+        vn = f.velocities[:, 2]
+        arrived = depth <= 0.0
+        coming = f.fitted & (vn < -self.regime_threshold) & ~arrived
+        targets = np.zeros(depth.shape[0])
+        if np.any(coming):
+            elapsed = history.now - f.times[coming]
+            t = depth[coming] / -vn[coming] - elapsed
+            targets[coming] = np.clip(t, 0.0, self.max_time)
+        return targets, arrived | coming
+
+    def prepare(self, history, scene):
+        if history.size == 0:
+            return None
+        limit, depth0, now = -self.regime_threshold, self.arrival_depth, history.now
+        targets, mix = [], []
+        lam, decay = 1.0, self.decay
+        for r in self._features(history).rows:  # scalar code: L <= Q+1 is small
+            depth = r[3] + depth0
+            if depth <= 0.0:  # on or behind the arrival surface
+                targets.append(0.0)
+                mix.append(lam)
+            elif r[4] > 0.5 and r[7] < limit:  # fitted and inwards
+                t = depth / -r[7] - (now - r[0])
+                targets.append(min(max(t, 0.0), self.max_time) * self._scale)
+                mix.append(lam)
+            lam *= decay
+        if not targets:
+            return None
+        mix = np.array(mix)
+        mix /= mix.sum()
+        return np.array(targets), mix, np.log(mix)
+
+    def _half_d2(self, params, particles):
+        d = (particles[:, 2] * self._scale)[:, None] - params[0]  # (M, L)
+        d *= d
+        return d
+
+    def weight(self, params, particles):
+        """``ε_e + W_e`` per particle, (M,)."""
+        e = self._half_d2(params, particles)
+        np.negative(e, out=e)
+        w = np.exp(e, out=e).dot(params[1])
+        w += self.epsilon
+        return w
+
+    def log_weight(self, params, particles):
+        if self.epsilon > 0.0:
+            return np.log(self.weight(params, particles))
+        return _log_mixture(-self._half_d2(params, particles), params[2])
