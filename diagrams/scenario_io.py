@@ -38,6 +38,78 @@ def resolve_annotations(schema: type) -> type:
     return schema
 
 
+class _TagTolerantLoader(yaml.SafeLoader):
+    """Safe YAML loader that keeps ``!Tag {...}`` nodes as ``(tag, value)``."""
+
+
+def _construct_tagged(loader, tag_suffix, node):
+    if isinstance(node, yaml.MappingNode):
+        value = loader.construct_mapping(node, deep=True)
+    elif isinstance(node, yaml.SequenceNode):
+        value = loader.construct_sequence(node, deep=True)
+    else:
+        value = loader.construct_scalar(node)
+    return ("!" + tag_suffix, value)
+
+
+_TagTolerantLoader.add_multi_constructor("!", _construct_tagged)
+
+
+def _describe(value) -> str:
+    text = repr(value)
+    return text if len(text) < 40 else text[:37] + "..."
+
+
+def check_tree(data, schema, where: str = "") -> None:
+    """Check parsed YAML against a schema; a ValueError names the offending key.
+
+    Catches what pydrake's typed loader reports without a key (a scalar where a
+    section belongs, a word where a number belongs, an unknown key deep in a
+    tree). Types it does not know are left to the loader.
+    """
+    origin = typing.get_origin(schema)
+    args = typing.get_args(schema)
+    key = where or "the file"
+    if origin is typing.Union:
+        if isinstance(data, tuple):  # a tagged choice: check against the named option
+            tag, value = data
+            for option in args:
+                if getattr(option, "__name__", None) == tag[1:]:
+                    return check_tree(value, option, where)
+            names = ", ".join("!" + a.__name__ for a in args if hasattr(a, "__name__"))
+            raise ValueError(f"{key}: unknown choice {tag} (one of {names})")
+        return
+    if dataclasses.is_dataclass(schema):
+        if data is None:
+            return
+        if not isinstance(data, dict):
+            raise ValueError(f"{key}: expected a mapping of {schema.__name__} settings, got "
+                             f"{_describe(data)}")
+        hints = typing.get_type_hints(schema)
+        names = [f.name for f in dataclasses.fields(schema)]
+        for name, value in data.items():
+            path = f"{where}.{name}" if where else str(name)
+            if name not in hints or name not in names:
+                raise ValueError(f"unknown key {path!r} for {schema.__name__} (misspelt?); "
+                                 f"known keys: {', '.join(names)}")
+            check_tree(value, hints[name], path)
+        return
+    if schema in (int, float):
+        numeric = isinstance(data, (int, float)) and not isinstance(data, bool)
+        if not numeric or (schema is int and isinstance(data, float)):
+            raise ValueError(f"{key}: expected {'an integer' if schema is int else 'a number'}, "
+                             f"got {_describe(data)}")
+    elif schema is bool and not isinstance(data, bool):
+        raise ValueError(f"{key}: expected true or false, got {_describe(data)}")
+    elif schema is str and not isinstance(data, str):
+        raise ValueError(f"{key}: expected a string, got {_describe(data)}")
+    elif origin is list:
+        if not isinstance(data, list):
+            raise ValueError(f"{key}: expected a list, got {_describe(data)}")
+        for i, item in enumerate(data):
+            check_tree(item, args[0] if args else typing.Any, f"{key}[{i}]")
+
+
 def load_scenario(schema: type[T], path: str | Path | None = None, text: str | None = None) -> T:
     """Load ``path`` (or YAML ``text``) into the dataclass ``schema``.
 
@@ -53,15 +125,17 @@ def load_scenario(schema: type[T], path: str | Path | None = None, text: str | N
             text = Path(path).read_text()
         except OSError as e:
             raise ScenarioError(f"{source}: cannot read scenario file: {e.strerror}") from None
-    try:
-        yaml.safe_load(text)  # a clear syntax error before Drake's typed loader sees it
-    except yaml.constructor.ConstructorError:
-        pass  # tags like !ParticleFilter are for the typed loader
+    try:  # a clear syntax error before Drake's typed loader sees the text
+        data = yaml.load(text, Loader=_TagTolerantLoader)
     except yaml.YAMLError as e:
         raise ScenarioError(f"{source}: malformed YAML: {e}".replace("\n", " ")) from None
     try:
-        return yaml_load_typed(schema=resolve_annotations(schema), data=text or "{}")
-    except (RuntimeError, ValueError, TypeError) as e:
+        check_tree(data, resolve_annotations(schema))
+    except ValueError as e:
+        raise ScenarioError(f"{source}: {e}") from None
+    try:
+        return yaml_load_typed(schema=schema, data=text or "{}")
+    except (RuntimeError, ValueError, TypeError, AssertionError) as e:
         message = str(e)
         m = re.search(r"fields \[(.*)\] were unknown", message)
         if m:

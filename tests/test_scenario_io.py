@@ -42,3 +42,16 @@ def test_dump_round_trip():
     scenario = ps.ProsthesisScenario(seed=7, prefilter=ps.NoPrefilter())
     again = ps.load_prosthesis_scenario(text=dump_scenario(scenario))
     assert again == scenario
+
+
+@pytest.mark.parametrize("text, message", [
+    ("tracker: 3\n", "tracker: expected a mapping"),
+    ("tracker: {frame_rate: fast}\n", "tracker.frame_rate: expected a number"),
+    ("estimator: !ParticleFilter {num_particles: 1.5}\n", "num_particles: expected an integer"),
+    ("source: !ReachingHuman {population: {lift_mn: 3}}\n", "source.population.lift_mn"),
+    ("estimator: !Foo {}\n", "unknown choice !Foo"),
+    ("tracker: {noise_std: [0.1, x, 0.2]}\n", r"noise_std\[1\]"),
+])
+def test_errors_name_the_key(text, message):
+    with pytest.raises(ScenarioError, match=message):
+        ps.load_prosthesis_scenario(text=text)
