@@ -1,0 +1,297 @@
+"""HmmClassifier: maximum-likelihood classification by a bank of HMMs, online."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from intentsim.systems import hmm_bank as hb
+from intentsim.systems.hmm_forward import softmax_log_likelihoods
+
+#: Default polling periods: the 30 Hz tracker clock and the 1 kHz haptic clock.
+PROSTHESIS_PERIOD = 1.0 / 30.0
+TELEOP_PERIOD = 1e-3
+#: Stefanov et al., section III.C: windows of the last 8, 10 and 12 symbols.
+DEFAULT_WINDOWS = (8, 10, 12)
+
+
+class HmmClassifier(LeafSystem):
+    """Classifies a stream by the bank model with the largest likelihood (eq. 23 of
+    Sharif et al.), updated online with an incremental scaled forward recursion.
+
+    The mode follows the bank's kind.
+
+    **Prosthesis mode** (``"gaussian"`` bank; the intent-estimator contract):
+
+    .. pydrake_system::
+
+        name: HmmClassifier
+        input_ports:
+        - measurement
+        - measurement_valid (optional)
+        output_ports:
+        - item_probabilities
+        - predicted_item
+        - time_to_arrive
+        - log_likelihoods
+
+    Every ``period`` seconds (the tracker frame, default 1/30 s, first sample
+    at ``offset``) the system reads ``measurement`` (3, scene frame). The sample
+    is skipped -- state untouched -- if ``measurement_valid`` (if connected)
+    is ≤ 0.5 or the measurement is not finite. Otherwise, for each class κ,
+    the bank's features are computed w.r.t. item κ of ``scene`` (default: the
+    items the bank was trained with), standardised with class κ's scaler and
+    pushed through model κ's forward recursion: O(Σ N_κ²) work per sample
+    whatever the length of the reach. ``log_likelihoods`` (K) is
+    ``log p(O^[κ]_1..O^[κ]_t | λ_κ)`` in unscaled feature units (the bank adds
+    its scalers' log Jacobian); ``item_probabilities`` is their softmax
+    (uniform before the first sample); ``predicted_item`` is their argmax
+    (ties: lowest index), or −1 while at most ``undecided_steps`` valid
+    samples have been processed (always −1 before the first; pass 25 to
+    match the particle filter's T+Q); ``time_to_arrive`` is always −1 (an
+    HMM does not estimate it).
+
+    **Teleoperation mode** (``"categorical"`` bank with 2 classes, class 0 =
+    transport, 1 = positioning; the phase-classifier contract):
+
+    .. pydrake_system::
+
+        name: HmmClassifier
+        input_ports:
+        - symbol
+        - symbol_count
+        output_ports:
+        - phase_probabilities
+        - predicted_phase
+        - log_likelihoods
+        - deciding_window
+
+    Every ``period`` seconds (default 1 ms) the system polls ``symbol_count``;
+    when it differs from the last value seen, the current ``symbol`` (an
+    integer 0..M−1 held as a float) is processed once. If the count advanced
+    by more than one between polls, the intermediate symbols were never seen;
+    they are counted (:meth:`missed_symbols`) and only the present one is
+    used. The last ``max(windows)`` symbols are kept; each new symbol forms
+    windows of the last ``w`` symbols for every ``w`` in ``windows`` (the
+    whole history while it is shorter), both models score each window, and
+    the window whose two log-likelihoods differ most decides (section III.C).
+    Outputs: that window's ``log_likelihoods`` (2), their softmax
+    ``phase_probabilities``, ``predicted_phase`` (argmax, or −1 while fewer
+    than ``min_symbols`` symbols, default ``min(windows)``, have arrived), and
+    ``deciding_window`` (its length; 0 before the first symbol). A symbol that
+    is not an integer in [0, M), or a count that decreases, stops the
+    simulation with a ValueError naming the value and the time. Unseen (valid)
+    symbols are harmless: the bank's scoring models are smoothed.
+
+    All outputs depend on the discrete state only (no direct feedthrough). The
+    update also runs as a forced discrete update, so
+    ``CalcForcedDiscreteVariableUpdate`` steps the classifier by one sample.
+    """
+
+    def __init__(
+        self,
+        bank: hb.HmmBank,
+        *,
+        scene=None,
+        period: float | None = None,
+        offset: float = 0.0,
+        undecided_steps: int = 0,
+        windows=DEFAULT_WINDOWS,
+        min_symbols: int | None = None,
+    ):
+        super().__init__()
+        if not isinstance(bank, hb.HmmBank):
+            raise TypeError(f"bank must be an HmmBank, got {type(bank).__name__}")
+        self._bank = bank
+        self._mode = "prosthesis" if bank.kind == "gaussian" else "teleop"
+        if period is None:
+            period = PROSTHESIS_PERIOD if self._mode == "prosthesis" else TELEOP_PERIOD
+        if not (math.isfinite(period) and period > 0):
+            raise ValueError(f"period must be a positive number of seconds, got {period!r}")
+        if not (math.isfinite(offset) and offset >= 0):
+            raise ValueError(f"offset must be a non-negative number of seconds, got {offset!r}")
+        self._period = float(period)
+        if self._mode == "prosthesis":
+            self._init_prosthesis(scene, undecided_steps)
+        else:
+            self._init_teleop(windows, min_symbols)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, float(offset), self._update)
+        # The same handler on demand (CalcForcedDiscreteVariableUpdate), for stepping by hand.
+        self.DeclareForcedDiscreteUpdateEvent(self._update)
+
+    # ------------------------------------------------------------ declarations
+
+    def _init_prosthesis(self, scene, undecided_steps) -> None:
+        bank = self._bank
+        self._items = bank.items_for(scene)
+        if not isinstance(undecided_steps, (int, np.integer)) or undecided_steps < 0:
+            raise ValueError(f"undecided_steps must be an integer >= 0, got {undecided_steps!r}")
+        self._undecided_steps = int(undecided_steps)
+        k = bank.n_classes
+        state = hb.initial_online_state(bank)
+        self._measurement = self.DeclareVectorInputPort("measurement", 3)
+        self._valid = self.DeclareVectorInputPort("measurement_valid", 1)
+        self._features_index = self.DeclareDiscreteState(state.features)
+        self._alphas_index = self.DeclareDiscreteState(max(state.alphas.size, 1))
+        self._ll_index = self.DeclareDiscreteState(k)
+        self._count_index = self.DeclareDiscreteState(1)
+        ll_ticket = {self.discrete_state_ticket(self._ll_index)}
+        decided_ticket = ll_ticket | {self.discrete_state_ticket(self._count_index)}
+        self.DeclareVectorOutputPort(
+            "item_probabilities", k, self._calc_probabilities, prerequisites_of_calc=ll_ticket
+        )
+        self.DeclareVectorOutputPort(
+            "predicted_item", 1, self._calc_prediction, prerequisites_of_calc=decided_ticket
+        )
+        self.DeclareVectorOutputPort(
+            "time_to_arrive", BasicVector([-1.0]), self._calc_time_to_arrive,
+            prerequisites_of_calc={self.nothing_ticket()},
+        )
+        self.DeclareStateOutputPort("log_likelihoods", self._ll_index)
+
+    def _init_teleop(self, windows, min_symbols) -> None:
+        bank = self._bank
+        if bank.n_classes != 2:
+            raise ValueError(
+                f"a teleoperation (categorical) bank must have 2 classes (transport, positioning),"
+                f" got {bank.n_classes}: {list(bank.classes)}"
+            )
+        try:
+            windows = tuple(int(w) for w in windows)
+        except (TypeError, ValueError):
+            raise ValueError(f"windows must be positive integers, got {windows!r}") from None
+        if not windows or min(windows) < 1:
+            raise ValueError(f"windows must be positive integers, got {windows!r}")
+        self._windows = windows
+        if min_symbols is None:
+            min_symbols = min(windows)
+        if not isinstance(min_symbols, (int, np.integer)) or min_symbols < 1:
+            raise ValueError(f"min_symbols must be an integer >= 1, got {min_symbols!r}")
+        self._min_symbols = int(min_symbols)
+        self._symbol = self.DeclareVectorInputPort("symbol", 1)
+        self._symbol_count = self.DeclareVectorInputPort("symbol_count", 1)
+        self._history_index = self.DeclareDiscreteState(max(windows))
+        self._ll_index = self.DeclareDiscreteState(2)
+        # [symbols processed, last symbol_count seen, symbols missed, deciding window]
+        self._count_index = self.DeclareDiscreteState(4)
+        ll_ticket = {self.discrete_state_ticket(self._ll_index)}
+        counts_ticket = {self.discrete_state_ticket(self._count_index)}
+        self.DeclareVectorOutputPort(
+            "phase_probabilities", 2, self._calc_probabilities, prerequisites_of_calc=ll_ticket
+        )
+        self.DeclareVectorOutputPort(
+            "predicted_phase", 1, self._calc_prediction,
+            prerequisites_of_calc=ll_ticket | counts_ticket,
+        )
+        self.DeclareStateOutputPort("log_likelihoods", self._ll_index)
+        self.DeclareVectorOutputPort(
+            "deciding_window", 1, self._calc_deciding_window, prerequisites_of_calc=counts_ticket
+        )
+
+    # ------------------------------------------------------------ accessors
+
+    @property
+    def bank(self) -> hb.HmmBank:
+        return self._bank
+
+    @property
+    def mode(self) -> str:
+        """``"prosthesis"`` or ``"teleop"`` (from the bank's kind)."""
+        return self._mode
+
+    @property
+    def period(self) -> float:
+        return self._period
+
+    def observation_count(self, context) -> int:
+        """Valid samples (prosthesis) or symbols (teleop) processed so far."""
+        return int(context.get_discrete_state(self._count_index).value()[0])
+
+    def missed_symbols(self, context) -> int:
+        """Teleop: symbol events that came and went between two polls."""
+        if self._mode != "teleop":
+            raise ValueError("missed_symbols is defined in teleoperation mode only")
+        return int(context.get_discrete_state(self._count_index).value()[2])
+
+    # ------------------------------------------------------------ outputs
+
+    def _log_likelihoods(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._ll_index).value()
+
+    def _calc_probabilities(self, context, output) -> None:
+        output.SetFromVector(softmax_log_likelihoods(self._log_likelihoods(context)))
+
+    def _calc_prediction(self, context, output) -> None:
+        count = self.observation_count(context)
+        if self._mode == "prosthesis":
+            decided = count > max(self._undecided_steps, 0) and count > 0
+        else:
+            decided = count >= self._min_symbols
+        output.SetAtIndex(0, float(np.argmax(self._log_likelihoods(context))) if decided else -1.0)
+
+    def _calc_time_to_arrive(self, context, output) -> None:
+        output.SetAtIndex(0, -1.0)
+
+    def _calc_deciding_window(self, context, output) -> None:
+        output.SetAtIndex(0, context.get_discrete_state(self._count_index).value()[3])
+
+    # ------------------------------------------------------------ update
+
+    def _update(self, context, discrete_state):
+        if self._mode == "prosthesis":
+            return self._update_prosthesis(context, discrete_state)
+        return self._update_teleop(context, discrete_state)
+
+    def _update_prosthesis(self, context, discrete_state):
+        if self._valid.HasValue(context) and not self._valid.Eval(context)[0] > 0.5:
+            return EventStatus.DidNothing()
+        z = self._measurement.Eval(context)
+        if not np.all(np.isfinite(z)):
+            return EventStatus.DidNothing()
+        state = hb.OnlineState(
+            features=context.get_discrete_state(self._features_index).value().copy(),
+            alphas=context.get_discrete_state(self._alphas_index).value().copy(),
+            log_likelihoods=self._log_likelihoods(context).copy(),
+            count=self.observation_count(context),
+            history=np.zeros(0),
+        )
+        new = hb.prosthesis_step(self._bank, self._items, state, z)
+        discrete_state.get_mutable_vector(self._features_index).SetFromVector(new.features)
+        discrete_state.get_mutable_vector(self._alphas_index).SetFromVector(new.alphas)
+        discrete_state.get_mutable_vector(self._ll_index).SetFromVector(new.log_likelihoods)
+        discrete_state.get_mutable_vector(self._count_index).SetAtIndex(0, float(new.count))
+        return EventStatus.Succeeded()
+
+    def _update_teleop(self, context, discrete_state):
+        counts = context.get_discrete_state(self._count_index).value().copy()
+        seen = float(self._symbol_count.Eval(context)[0])
+        if seen == counts[1]:
+            return EventStatus.DidNothing()
+        t = context.get_time()
+        if not (math.isfinite(seen) and seen == round(seen) and seen > counts[1]):
+            raise ValueError(
+                f"HmmClassifier: symbol_count must be an integer that only increases; got "
+                f"{seen!r} after {float(counts[1])!r} at t = {t:.6f} s"
+            )
+        symbol = float(self._symbol.Eval(context)[0])
+        state = hb.OnlineState(
+            features=np.zeros(0),
+            alphas=np.zeros(0),
+            log_likelihoods=self._log_likelihoods(context).copy(),
+            count=int(counts[0]),
+            history=context.get_discrete_state(self._history_index).value().copy(),
+        )
+        try:
+            new, window = hb.teleop_step(self._bank, state, symbol, self._windows)
+        except ValueError as e:
+            message = f"HmmClassifier: bad symbol {symbol!r} at t = {t:.6f} s: {e}"
+            raise ValueError(message) from None
+        missed = counts[2] + (seen - counts[1] - 1)
+        discrete_state.get_mutable_vector(self._history_index).SetFromVector(new.history)
+        discrete_state.get_mutable_vector(self._ll_index).SetFromVector(new.log_likelihoods)
+        discrete_state.get_mutable_vector(self._count_index).SetFromVector(
+            [float(new.count), seen, missed, float(window)]
+        )
+        return EventStatus.Succeeded()

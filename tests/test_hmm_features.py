@@ -1,0 +1,114 @@
+"""Tests of the four HMM feature sets, batch and streaming."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from intentsim.systems.hmm_features import (
+    FEATURE_DIMENSIONS,
+    batch_features,
+    initial_stream_state,
+    stream_count,
+    stream_step,
+    valid_rows,
+)
+
+ITEMS = np.array([[1.0, 0.0, 0.0], [0.0, 2.0, 0.0]])
+Z = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [3.0, 1.0, 0.0], [3.0, 4.0, 2.0]])
+
+
+def stream(z, items, feature_set, window=10):
+    state = initial_stream_state(window)
+    rows = []
+    for sample in z:
+        state, feats = stream_step(state, sample, items, feature_set, window)
+        if feats is not None:
+            rows.append(feats)
+    return np.stack(rows, axis=1) if rows else np.zeros((len(items), 0, 3)), state
+
+
+def test_feature_set_1_is_the_relative_position():
+    f = batch_features(Z, ITEMS, 1)
+    assert f.shape == (2, 4, 3)
+    np.testing.assert_array_equal(f[0, 1], [0.0, 1.0, 1.0])
+    np.testing.assert_array_equal(f[1, 3], [3.0, 2.0, 2.0])
+
+
+def test_feature_set_2_is_a_causal_moving_average():
+    f = batch_features(Z, ITEMS, 2, window=2)
+    # t=0: only one sample; t=2: mean of samples 1 and 2 = (2, 1, 0.5).
+    np.testing.assert_allclose(f[0, 0], [-1.0, 0.0, 0.0])
+    np.testing.assert_allclose(f[0, 2], [1.0, 1.0, 0.5])
+    np.testing.assert_allclose(f[1, 2], [2.0, -1.0, 0.5])
+    f10 = batch_features(Z, ITEMS, 2)  # window 10 > T: the running mean
+    np.testing.assert_allclose(f10[0, 3], Z.mean(axis=0) - ITEMS[0])
+
+
+def test_feature_set_3_appends_the_first_difference():
+    f = batch_features(Z, ITEMS, 3)
+    assert f.shape == (2, 4, 6)
+    np.testing.assert_array_equal(f[0, 0], [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # Δz_1 = 0
+    np.testing.assert_array_equal(f[1, 2], [3.0, -1.0, 0.0, 2.0, 0.0, -1.0])
+    np.testing.assert_array_equal(f[0, 2, 3:], f[1, 2, 3:])  # Δz does not depend on κ
+
+
+def test_feature_set_4_is_translation_invariant():
+    f = batch_features(Z, ITEMS, 4)
+    np.testing.assert_array_equal(f[0, 3], [3.0, 4.0, 2.0, 0.0, 3.0, 2.0])
+    np.testing.assert_array_equal(f[0], f[1])  # the same stream for every item
+    shifted = batch_features(Z + [5.0, -2.0, 1.0], ITEMS, 4)
+    np.testing.assert_allclose(shifted, f)
+
+
+def test_invalid_samples_are_skipped():
+    z = Z.copy()
+    z = np.insert(z, 2, [np.nan, 0.0, 0.0], axis=0)
+    assert valid_rows(z).tolist() == [True, True, False, True, True]
+    np.testing.assert_array_equal(batch_features(z, ITEMS, 3), batch_features(Z, ITEMS, 3))
+    streamed, state = stream(z, ITEMS, 3)
+    np.testing.assert_allclose(streamed, batch_features(Z, ITEMS, 3))
+    assert stream_count(state) == 4
+    state2, feats = stream_step(state, [np.inf, 0, 0], ITEMS, 3)
+    assert feats is None and state2 is state
+
+
+def test_empty_and_all_invalid_sequences():
+    assert batch_features(np.zeros((0, 3)), ITEMS, 3).shape == (2, 0, 6)
+    assert batch_features(np.full((3, 3), np.nan), ITEMS, 1).shape == (2, 0, 3)
+
+
+@pytest.mark.parametrize("bad", [0, 5, True, "3"])
+def test_bad_feature_set(bad):
+    with pytest.raises(ValueError, match="feature_set"):
+        batch_features(Z, ITEMS, bad)
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="window"):
+        batch_features(Z, ITEMS, 2, window=0)
+    with pytest.raises(ValueError, match=r"\(T, 3\)"):
+        batch_features(Z[:, :2], ITEMS, 1)
+    with pytest.raises(ValueError, match=r"\(K, 3\)"):
+        batch_features(Z, ITEMS[:, :2], 1)
+    with pytest.raises(ValueError, match="stream state"):
+        stream_step(np.zeros(5), Z[0], ITEMS, 1)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    length=st.integers(1, 40),
+    feature_set=st.sampled_from([1, 2, 3, 4]),
+    window=st.integers(1, 12),
+)
+def test_streaming_equals_batch(seed, length, feature_set, window):
+    rng = np.random.default_rng(seed)
+    z = rng.normal(size=(length, 3))
+    z[rng.random(length) < 0.2, rng.integers(0, 3)] = np.nan
+    items = rng.normal(size=(3, 3))
+    batch = batch_features(z, items, feature_set, window)
+    assert batch.shape[2] == FEATURE_DIMENSIONS[feature_set]
+    streamed, _ = stream(z, items, feature_set, window)
+    if batch.shape[1]:
+        np.testing.assert_allclose(streamed, batch, rtol=1e-12, atol=1e-12)
