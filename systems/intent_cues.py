@@ -519,7 +519,7 @@ class TrajectoryCue(_CurveCue):
 
     def __init__(
         self,
-        std=(0.04, 0.04),
+        std=(0.08, 0.08),
         epsilon: float = 0.05,
         fit_points: int = 20,
         mixture_instants: int = 5,
@@ -681,7 +681,7 @@ class TimeToArriveCue(_CurveCue):
         mixture_instants: int = 5,
         decay: float = 0.99,
         regime_threshold: float = 0.03,
-        max_time: float = 5.0,
+        max_time: float = 3.5,
         arrival_depth: float = 0.0,
     ):
         super().__init__(fit_points, mixture_instants, decay, regime_threshold)

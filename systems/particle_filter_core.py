@@ -126,6 +126,11 @@ class ParticleFilterParams:
     minimum-jerk reaches, and half of the paper-protocol dataset of
     ``intentsim dataset prosthesis`` (160 reaches, seed 0), checked on the other
     half (100 % basis accuracy 0.82 -> 0.87, nRMSE of t_a 0.23 -> 0.22).
+    Re-tuned once more (Σ_r 4 -> 8 cm, t_a cap 5 -> 3.5 s) on subjects 0-4 of that
+    dataset and confirmed on subjects 5-9: 100 % accuracy 0.821 -> 0.834 and
+    0.879 -> 0.882, nRMSE 0.216 -> 0.180 and 0.218 -> 0.180 (all 160: 0.850 ->
+    0.858, 0.217 -> 0.180). T = 10 instead of 20 would gain more accuracy (0.874
+    on all 160) but T = 20 is the paper's and stays the default.
     """
 
     #: M, number of particles. *paper*
@@ -148,10 +153,13 @@ class ParticleFilterParams:
     transition_std: list[float] = dataclasses.field(default_factory=lambda: [0.03, 0.03, 0.2])
     #: Scale of the motion term m_t in eq. 7 [-]; 1 is the paper, 0 switches it off.
     motion_gain: float = 1.0
-    #: sqrt of diag Σ_r (eq. 13) [m, m]: a few cm -- the scatter of the curve
-    #: extensions of a slow reach (several cm early on, when the hand is 0.3-0.4 m
-    #: from Γ), well under the 15 cm between items. 4 cm beat 2, 3 and 5 cm.
-    trajectory_std: list[float] = dataclasses.field(default_factory=lambda: [0.04, 0.04])
+    #: sqrt of diag Σ_r (eq. 13) [m, m]: the scatter of the curve extensions of a
+    #: slow reach (several cm early on, when the hand is 0.3-0.4 m from Γ, and they
+    #: jump from frame to frame with the noisy endpoint velocity), about half the
+    #: 15 cm between items. On the protocol dataset accuracy rose monotonically from
+    #: 2 to 8 cm on both halves (subjects 0-4: 0.813, 0.821, 0.834 for 2, 4, 8 cm;
+    #: subjects 5-9: 0.868, 0.879, 0.882).
+    trajectory_std: list[float] = dataclasses.field(default_factory=lambda: [0.08, 0.08])
     #: ε_r (eq. 9) for W_r [-], relative to the kernel peak 1.
     trajectory_epsilon: float = 0.05
     #: θ (eq. 12) [m/s]: |v·n| below it is "parallel". A slow reach approaches Γ at
@@ -177,8 +185,15 @@ class ParticleFilterParams:
     probability_temperature: float = 1.0
     #: Margin around the items' extent on Γ of the default prior box [m].
     prior_margin: float = 0.15
-    #: Upper end of t_a in the prior box, and cap of the t_a targets [s].
-    max_time_to_arrive: float = 5.0
+    #: Upper end of t_a in the prior box (x_max of eq. 4), and cap of the t_a
+    #: targets [s]. While the hand is still accelerating, the constant-velocity
+    #: estimate of eq. 19 is many seconds (|v·n̂| is small) and runs into this cap,
+    #: so the cap is the early t_a estimate: it should be a plausible *long* time
+    #: left, not the longest conceivable one. Slow 40 cm reaches take 2-4.6 s and
+    #: the first T+Q = 25 frames (0.8 s) are never scored; 3.5 s cut the t_a nRMSE
+    #: (100 %) from 0.216 to 0.180 on subjects 0-4 and 0.218 to 0.180 on 5-9
+    #: (4 s: 0.192, 0.193; 5 s was the old default). Raise it for slower motions.
+    max_time_to_arrive: float = 3.5
     #: x_min [p_x, p_y, t_a] overriding the default box; [] = derived from the scene.
     state_min: list[float] = dataclasses.field(default_factory=list)
     #: x_max [p_x, p_y, t_a] overriding the default box; [] = derived from the scene.

@@ -96,7 +96,9 @@ def test_default_prior_box_is_the_items_extent_plus_margin(scene, core):
     lo, hi = core.state_box()
     items = scene.items_on_plane
     np.testing.assert_allclose(lo, [items[:, 0].min() - 0.15, items[:, 1].min() - 0.15, 0.0])
-    np.testing.assert_allclose(hi, [items[:, 0].max() + 0.15, items[:, 1].max() + 0.15, 5.0])
+    np.testing.assert_allclose(hi, [items[:, 0].max() + 0.15, items[:, 1].max() + 0.15,
+                                    core.params.max_time_to_arrive])
+    assert core.params.max_time_to_arrive == 3.5  # the documented default
     custom = IntentFilterCore(scene, dataclasses.replace(
         ParticleFilterParams(), state_min=[-1, -1, 0], state_max=[1, 1, 3]))
     np.testing.assert_allclose(np.array(custom.state_box()), [[-1, -1, 0], [1, 1, 3]])
