@@ -90,7 +90,10 @@ def build_teleop_diagram(scenario: ts.TeleopScenario, meshcat=None, *,
     ``meshcat`` (a ``pydrake.geometry.Meshcat``) adds the TeleopVisualizer;
     without it the diagram is headless. ``scenario_dir`` resolves a relative
     model path. Systems are named ``interface``, ``operator``, ``symbolizer``,
-    ``classifier`` (if any) and ``visualizer`` (if any).
+    ``classifier`` (if any) and ``visualizer`` (if any). ``loggers`` holds
+    ``"symbols"`` (the symbolizer's ``symbol_event`` at the haptic rate) and, if
+    ``log_period > 0``, ``"signals"``: every signal of :data:`LOGGED_SIGNALS` (and
+    the classifier's) multiplexed into one log, columns as :func:`logged_signal_names`.
     """
     scenario.validate()
     builder = DiagramBuilder()
@@ -128,28 +131,43 @@ def build_teleop_diagram(scenario: ts.TeleopScenario, meshcat=None, *,
         for name in CLASSIFIER_SIGNALS:
             builder.ExportOutput(classifier.GetOutputPort(name), name)
 
+    # One multiplexed logger for every logged signal (each extra periodic logger costs
+    # per-tick bookkeeping in the Simulator), and the symbol events straight from the
+    # symbolizer's state at the haptic rate, so none is lost.
     loggers: dict[str, VectorLogSink] = {}
-
-    def log(port, name, period):
-        loggers[name] = LogVectorOutput(port, builder, period)
-        loggers[name].set_name(f"log_{name}")
-
     if scenario.log_period > 0:
-        for name, system, port in LOGGED_SIGNALS:
-            log(systems[system].GetOutputPort(port), name, scenario.log_period)
-        if classifier is not None:
-            for name in CLASSIFIER_SIGNALS:
-                log(classifier.GetOutputPort(name), name, scenario.log_period)
-    events = builder.AddNamedSystem("symbol_events", Multiplexer([1, 1, 1]))
-    for i, name in enumerate(("symbol_time", "symbol", "symbol_count")):
-        builder.Connect(symbolizer.GetOutputPort(name), events.get_input_port(i))
-    log(events.get_output_port(), "symbols", scenario.interface.period)
+        layout = _signal_layout(systems)
+        mux = builder.AddNamedSystem("logged_signals", Multiplexer([w for _, w, _ in layout]))
+        for i, (_, _, port) in enumerate(layout):
+            builder.Connect(port, mux.get_input_port(i))
+        loggers["signals"] = LogVectorOutput(mux.get_output_port(), builder, scenario.log_period)
+        loggers["signals"].set_name("log_signals")
+    loggers["symbols"] = LogVectorOutput(symbolizer.GetOutputPort("symbol_event"), builder,
+                                         scenario.interface.period)
+    loggers["symbols"].set_name("log_symbols")
 
     if meshcat is not None:
         _add_visualizer(builder, meshcat, interface, operator, classifier)
     diagram = builder.Build()
     diagram.set_name("teleop")
     return diagram, loggers
+
+
+def _signal_layout(systems: dict) -> list[tuple[str, int, object]]:
+    """(name, width, output port) of each signal the ``signals`` logger records, in order."""
+    entries = list(LOGGED_SIGNALS)
+    if "classifier" in systems:
+        entries += [(name, "classifier", name) for name in CLASSIFIER_SIGNALS]
+    ports = [(name, systems[system].GetOutputPort(port)) for name, system, port in entries]
+    return [(name, port.size(), port) for name, port in ports]
+
+
+def logged_signal_names(diagram: Diagram) -> list[tuple[str, int]]:
+    """(name, width) of the columns of a built diagram's ``signals`` log, in order."""
+    systems = {name: diagram.GetSubsystemByName(name)
+               for name in ("interface", "operator", "symbolizer", "classifier")
+               if diagram.HasSubsystemNamed(name)}
+    return [(name, width) for name, width, _ in _signal_layout(systems)]
 
 
 def _add_visualizer(builder, meshcat, interface, operator, classifier) -> None:
@@ -194,7 +212,8 @@ class TeleopRun:
 
 
 def symbol_events(log_data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Emitted symbols from the ``symbols`` log (3, N) rows: (times, symbols as ints).
+    """Emitted symbols from the ``symbols`` log of ``symbol_event`` rows (3, N):
+    (times, symbols as ints).
 
     A symbol is a row where ``symbol_count`` advanced; the logger runs at the
     symbolizer's rate, so every emission is one such row.
@@ -222,15 +241,14 @@ def simulate_teleop(scenario: ts.TeleopScenario, *, built=None, simulator=None, 
     simulator.AdvanceTo(scenario.duration)
     wall = time.perf_counter() - start
     signals, times = {}, np.zeros(0)
-    symbol_times, symbols = np.zeros(0), np.zeros(0, dtype=int)
-    for name, logger in loggers.items():
-        log = logger.FindLog(context)
-        if name == "symbols":
-            symbol_times, symbols = symbol_events(log.data())
-            continue
-        data = log.data().T
-        signals[name] = data[:, 0].copy() if data.shape[1] == 1 else data.copy()
-        times = log.sample_times().copy()
+    symbol_times, symbols = symbol_events(loggers["symbols"].FindLog(context).data())
+    if "signals" in loggers:
+        log = loggers["signals"].FindLog(context)
+        data, times, row = log.data(), log.sample_times().copy(), 0
+        for name, width in logged_signal_names(diagram):
+            block = data[row:row + width].T
+            signals[name] = block[:, 0].copy() if width == 1 else block.copy()
+            row += width
     return TeleopRun(scenario, times, signals, symbol_times, symbols, wall,
                      scenario.duration / wall if wall > 0 else float("inf"))
 

@@ -14,7 +14,9 @@ from intentsim.systems import haptic_friction as hf
 NOISE_STREAM = 1
 #: Ticks of sensor noise drawn at once (one generator per block, not per tick).
 NOISE_BLOCK = 1000
-_SEED = 4  # index of the seed in the internal state group
+_SEED = len(hf.TICK_STATE_FIELDS)  # index of the seed in the tick state group
+# Returned by every tick; one instance instead of one per call (Drake copies it).
+_SUCCEEDED = EventStatus.Succeeded()
 
 
 class AdmittanceHapticInterface(LeafSystem):
@@ -64,20 +66,24 @@ class AdmittanceHapticInterface(LeafSystem):
             raise ValueError(f"initial_position must be finite, got {initial_position}")
         start = hf.initial_tick_state(float(initial_position))
         self._hand_force = self.DeclareVectorInputPort("hand_force", 1)
+        # The whole tick state (haptic_friction.TICK_STATE_FIELDS) and the seed in one
+        # group, so a tick reads one vector; the ``sensors`` and ``device_state`` groups are
+        # written with it every tick and exist for the state output ports.
+        self._tick = int(self.DeclareDiscreteState(list(start) + [float(int(seed))]))
         self._sensors = int(self.DeclareDiscreteState([start[6], 0.0, 0.0, 0.0]))
         self._device = int(self.DeclareDiscreteState([start[0], start[1]]))
-        # [object position, object velocity, device and object mean accelerations over
-        # the last tick, seed]: one group, so one read and one write per tick.
-        self._internal = int(self.DeclareDiscreteState([start[3], start[4], start[2], start[5],
-                                                        float(int(seed))]))
         self.DeclarePeriodicDiscreteUpdateEvent(self._params.period, 0.0, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._update)
         self.DeclareStateOutputPort("sensors", DiscreteStateIndex(self._sensors))
         self.DeclareStateOutputPort("device_state", DiscreteStateIndex(self._device))
         self.DeclareVectorOutputPort(
             "object_state", 2, self._calc_object_state,
-            prerequisites_of_calc={self.discrete_state_ticket(DiscreteStateIndex(self._internal))})
-        self._noise_cache: tuple[tuple[int, int], list] | None = None
+            prerequisites_of_calc={self.discrete_state_ticket(DiscreteStateIndex(self._tick))})
+        # Read once: the tick uses plain floats (editing params afterwards has no effect).
+        self._coefficients = hf.tick_coefficients(self._params)
+        self._period = self._coefficients.dt
+        self._noise_key: tuple[int, int] | None = None  # (seed, block) of _noise_block
+        self._noise_block: list[list[float]] = []
 
     @property
     def params(self) -> hf.InterfaceParameters:
@@ -85,10 +91,10 @@ class AdmittanceHapticInterface(LeafSystem):
 
     def set_seed(self, context, seed: int) -> None:
         """The seed of the sensor noise, held in ``context`` (with the state)."""
-        context.get_mutable_discrete_state(self._internal).SetAtIndex(_SEED, float(int(seed)))
+        context.get_mutable_discrete_state(self._tick).SetAtIndex(_SEED, float(int(seed)))
 
     def seed(self, context) -> int:
-        return int(context.get_discrete_state(self._internal).GetAtIndex(_SEED))
+        return int(context.get_discrete_state(self._tick).GetAtIndex(_SEED))
 
     def set_initial_position(self, context, position: float) -> None:
         """Put device, object and encoder at rest at ``position`` (m) in ``context``."""
@@ -98,38 +104,38 @@ class AdmittanceHapticInterface(LeafSystem):
 
     def tick_state(self, context) -> tuple[float, ...]:
         """The state as :data:`haptic_friction.TICK_STATE_FIELDS`."""
-        sensors = context.get_discrete_state(self._sensors).value().tolist()
-        x_d, v_d = context.get_discrete_state(self._device).value().tolist()
-        x_o, v_o, a_d, a_o, _ = context.get_discrete_state(self._internal).value().tolist()
-        return (x_d, v_d, a_d, x_o, v_o, a_o, sensors[0], sensors[1])
+        return tuple(context.get_discrete_state(self._tick).value().tolist()[:_SEED])
 
-    def _noise(self, seed: int, step: int) -> tuple[float, float]:
-        key = (seed, step // NOISE_BLOCK)
-        if self._noise_cache is None or self._noise_cache[0] != key:
-            rng = np.random.default_rng([seed, NOISE_STREAM, key[1]])
-            self._noise_cache = (key, rng.standard_normal((NOISE_BLOCK, 2)).tolist())
-        return self._noise_cache[1][step % NOISE_BLOCK]
+    def _noise(self, seed: int, step: int) -> list[float]:
+        """The (accelerometer, force) standard-normal draws of tick ``step``."""
+        block, row = divmod(step, NOISE_BLOCK)
+        if self._noise_key != (seed, block):
+            rng = np.random.default_rng([seed, NOISE_STREAM, block])
+            self._noise_block = rng.standard_normal((NOISE_BLOCK, 2)).tolist()
+            self._noise_key = (seed, block)
+        return self._noise_block[row]
 
-    def _write(self, discrete_state, tick, sample, seed: int) -> None:
-        discrete_state.set_value(self._sensors, sample)
-        discrete_state.set_value(self._device, tick[0:2])
-        discrete_state.set_value(self._internal, (tick[3], tick[4], tick[2], tick[5], seed))
+    def _write(self, discrete_state, tick, sample, seed: float) -> None:
+        # Assigning into the mutable views is cheaper than set_value (no new vector).
+        discrete_state.get_mutable_value(self._tick)[:] = tick + (seed,)
+        discrete_state.get_mutable_value(self._sensors)[:] = sample
+        discrete_state.get_mutable_value(self._device)[:] = tick[0:2]
 
     def _calc_object_state(self, context, output):
-        output.SetFromVector(context.get_discrete_state(self._internal).value()[:2])
+        output.SetFromVector(context.get_discrete_state(self._tick).value()[3:5])
 
     def _update(self, context, discrete_state):
-        sensors = context.get_discrete_state(self._sensors).value().tolist()
-        x_d, v_d = context.get_discrete_state(self._device).value().tolist()
-        x_o, v_o, a_d, a_o, seed = context.get_discrete_state(self._internal).value().tolist()
+        # Drake fills discrete_state with the current state before calling a LeafSystem's
+        # handler, and reading it there costs half as much as reading the context.
+        state = discrete_state.value(self._tick).tolist()
+        seed = state.pop()
         t = context.get_time()
-        noise = self._noise(int(seed), round(t / self._params.period))
-        force = self._hand_force.Eval(context)[0]
+        noise = self._noise(int(seed), round(t / self._period))
+        force = float(self._hand_force.Eval(context)[0])
         try:
-            tick, sample = hf.admittance_tick((x_d, v_d, a_d, x_o, v_o, a_o, sensors[0],
-                                               sensors[1]), float(force), noise[0], noise[1],
-                                              self._params)
+            tick, sample = hf.admittance_tick(state, force, noise[0], noise[1],
+                                              self._coefficients)
         except ValueError as e:
             raise ValueError(f"AdmittanceHapticInterface at t = {t:.6f} s: {e}") from None
         self._write(discrete_state, tick, sample, seed)
-        return EventStatus.Succeeded()
+        return _SUCCEEDED

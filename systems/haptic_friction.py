@@ -42,6 +42,8 @@ the same closed form (no sub-steps needed, no integration error).
 
 import dataclasses
 import math
+import typing
+from collections.abc import Sequence
 
 #: Below this λ = c·t/m the closed forms switch to their Taylor series (no 0/0).
 _SERIES_LAMBDA = 1e-4
@@ -138,14 +140,19 @@ def step_virtual_object(position: float, velocity: float, applied_force: float, 
     ``velocity == 0`` means stuck. Raises ValueError for a non-finite push or
     state (a NaN would otherwise freeze or fling the object silently).
     """
+    if not dt > 0:
+        raise ValueError(f"dt must be > 0, got {dt}")
+    return _slide(position, velocity, applied_force, dt, params.mass,
+                  params.viscous_coefficient, params.breakaway_force, params.kinetic_force)
+
+
+def _slide(position: float, velocity: float, applied_force: float, dt: float, m: float,
+           c: float, breakaway: float, kinetic: float) -> tuple[float, float, float]:
+    """:func:`step_virtual_object` on plain floats (the 1 kHz path; ``dt > 0`` checked)."""
     if not (math.isfinite(applied_force) and math.isfinite(position)
             and math.isfinite(velocity)):
         raise ValueError(f"virtual object: non-finite input (force {applied_force}, "
                          f"position {position}, velocity {velocity})")
-    if not dt > 0:
-        raise ValueError(f"dt must be > 0, got {dt}")
-    m, c = params.mass, params.viscous_coefficient
-    breakaway, kinetic = params.breakaway_force, params.kinetic_force
     v0, v = velocity, velocity
     if v == 0.0:
         if abs(applied_force) < breakaway:
@@ -201,10 +208,18 @@ def position_loop_command(reference_position: float, reference_velocity: float,
                           reference_acceleration: float, measured_position: float,
                           measured_velocity: float, params: DeviceParameters) -> float:
     """The saturated actuator force (N) of the inner position loop."""
-    command = (params.position_gain * (reference_position - measured_position)
-               + params.velocity_gain * (reference_velocity - measured_velocity)
-               + params.mass * reference_acceleration)
-    return min(max(command, -params.force_limit), params.force_limit)
+    return _pd_command(reference_position, reference_velocity, reference_acceleration,
+                       measured_position, measured_velocity, params.position_gain,
+                       params.velocity_gain, params.mass, params.force_limit)
+
+
+def _pd_command(reference_position: float, reference_velocity: float,
+                reference_acceleration: float, measured_position: float,
+                measured_velocity: float, kp: float, kd: float, mass: float,
+                limit: float) -> float:
+    command = (kp * (reference_position - measured_position)
+               + kd * (reference_velocity - measured_velocity) + mass * reference_acceleration)
+    return min(max(command, -limit), limit)
 
 
 def step_device(position: float, velocity: float, actuator_force: float, hand_force: float,
@@ -302,8 +317,45 @@ def initial_tick_state(position: float) -> tuple[float, ...]:
     return (position, 0.0, 0.0, position, 0.0, 0.0, position, 0.0)
 
 
-def admittance_tick(state: tuple[float, ...], hand_force: float, accel_noise: float,
-                    force_noise: float, params: InterfaceParameters
+class TickCoefficients(typing.NamedTuple):
+    """:class:`InterfaceParameters` reduced to the plain floats one tick uses.
+
+    The 1 kHz loop reads these instead of walking the dataclasses and their
+    derived properties every tick; :func:`tick_coefficients` builds them.
+    """
+
+    dt: float
+    encoder_resolution: float
+    velocity_alpha: float
+    accelerometer_noise: float
+    force_noise: float
+    object_mass: float
+    object_damping: float
+    breakaway_force: float
+    kinetic_force: float
+    device_mass: float
+    device_damping: float
+    force_limit: float
+    position_gain: float
+    velocity_gain: float
+
+
+def tick_coefficients(params: InterfaceParameters) -> TickCoefficients:
+    """The floats of ``params`` that :func:`admittance_tick` uses (validated first)."""
+    params.validate()
+    friction, device, sensors = params.friction, params.device, params.sensors
+    return TickCoefficients(
+        float(params.period), float(sensors.encoder_resolution),
+        velocity_filter_gain(sensors.velocity_cutoff_hz, params.period),
+        float(sensors.accelerometer_noise), float(sensors.force_noise),
+        float(friction.mass), float(friction.viscous_coefficient),
+        float(friction.breakaway_force), float(friction.kinetic_force),
+        float(device.mass), float(device.damping), float(device.force_limit),
+        float(device.position_gain), float(device.velocity_gain))
+
+
+def admittance_tick(state: Sequence[float], hand_force: float, accel_noise: float,
+                    force_noise: float, params: InterfaceParameters | TickCoefficients
                     ) -> tuple[tuple[float, ...], tuple[float, float, float, float]]:
     """One haptic tick of position-based admittance control.
 
@@ -315,22 +367,24 @@ def admittance_tick(state: tuple[float, ...], hand_force: float, accel_noise: fl
     state; the device moves under that command and the true hand force. The
     force sensor sits between knob and rod, so it reads the hand force (knob
     mass neglected). ``accel_noise`` and ``force_noise`` are standard-normal draws.
+    ``params`` may be given as :func:`tick_coefficients` (what a 1 kHz caller does).
 
     Returns the new state (:data:`TICK_STATE_FIELDS`) and the sensor sample
     ``(x, ẋ, ẍ, f_h)`` taken at the tick.
     """
     if not math.isfinite(hand_force):
         raise ValueError(f"admittance interface: hand force is {hand_force}")
-    dt, sensors = params.period, params.sensors
-    x_d, v_d, a_d, _, v_o, _, encoder_prev, v_meas_prev = state
-    x_o = state[3]
-    encoder = quantize(x_d, sensors.encoder_resolution)
-    raw_velocity = (encoder - encoder_prev) / dt
-    alpha = velocity_filter_gain(sensors.velocity_cutoff_hz, dt)
-    v_meas = v_meas_prev + alpha * (raw_velocity - v_meas_prev)
-    a_meas = a_d + sensors.accelerometer_noise * accel_noise
-    f_meas = hand_force + sensors.force_noise * force_noise
-    x_o, v_o, a_o = step_virtual_object(x_o, v_o, f_meas, dt, params.friction)
-    command = position_loop_command(x_o, v_o, a_o, encoder, v_meas, params.device)
-    x_d, v_d, a_d = step_device(x_d, v_d, command, hand_force, dt, params.device)
-    return (x_d, v_d, a_d, x_o, v_o, a_o, encoder, v_meas), (encoder, v_meas, a_meas, f_meas)
+    k = params if isinstance(params, TickCoefficients) else tick_coefficients(params)
+    dt = k.dt
+    x_d, v_d, a_d, x_o, v_o, _, encoder_prev, v_meas_prev = state
+    encoder = quantize(x_d, k.encoder_resolution)
+    v_meas = v_meas_prev + k.velocity_alpha * ((encoder - encoder_prev) / dt - v_meas_prev)
+    a_meas = a_d + k.accelerometer_noise * accel_noise
+    f_meas = hand_force + k.force_noise * force_noise
+    x_o, v_o, a_o = _slide(x_o, v_o, f_meas, dt, k.object_mass, k.object_damping,
+                           k.breakaway_force, k.kinetic_force)
+    command = _pd_command(x_o, v_o, a_o, encoder, v_meas, k.position_gain, k.velocity_gain,
+                          k.device_mass, k.force_limit)
+    dx, v = constant_force_motion(v_d, command + hand_force, k.device_damping, k.device_mass, dt)
+    return ((x_d + dx, v, (v - v_d) / dt, x_o, v_o, a_o, encoder, v_meas),
+            (encoder, v_meas, a_meas, f_meas))

@@ -8,6 +8,9 @@ from pydrake.systems.framework import DiscreteStateIndex, EventStatus, LeafSyste
 
 from intentsim.systems import symbolize as sym
 
+# One instance each instead of one per call (Drake copies the returned status).
+_SUCCEEDED, _DID_NOTHING = EventStatus.Succeeded(), EventStatus.DidNothing()
+
 
 class HapticSymbolizer(LeafSystem):
     """Amplitude classes with hysteresis per signal, concatenated into one symbol,
@@ -24,6 +27,7 @@ class HapticSymbolizer(LeafSystem):
         - symbol_count
         - symbol_time
         - classes
+        - symbol_event
 
     Every ``period`` (default 1 ms, the haptic clock) the system reads
     ``sensors`` (``num_inputs`` channels, default 4: x, ẋ, ẍ, f_h) and
@@ -33,8 +37,9 @@ class HapticSymbolizer(LeafSystem):
     float), ``symbol_count`` (1, number of symbols so far: 1 after the first
     sample, so a consumer sees each new symbol as a new count) and
     ``symbol_time`` (1, s, the time of the update that emitted it). ``classes``
-    (one per signal) are the current classes (−1 before the first sample). All
-    outputs are state outputs.
+    (one per signal) are the current classes (−1 before the first sample).
+    ``symbol_event`` (3) is ``(symbol_time, symbol, symbol_count)`` in one vector,
+    for a logger that records every emission. All outputs are state outputs.
 
     A NaN sample stops the simulation with a ValueError naming the signal and
     time (``nan_policy="raise"``) or keeps that signal's class
@@ -61,12 +66,16 @@ class HapticSymbolizer(LeafSystem):
         self._count = int(self.DeclareDiscreteState(1))
         self._time = int(self.DeclareDiscreteState(1))
         self._classes = int(self.DeclareDiscreteState([-1.0] * self._bands.num_signals))
+        self._event = int(self.DeclareDiscreteState([0.0, 0.0, 0.0]))
+        # All channels in order: the sample is the values, no per-tick selection.
+        self._select_all = self._signals == tuple(range(num_inputs))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._update)
         self.DeclareStateOutputPort("symbol", DiscreteStateIndex(self._symbol))
         self.DeclareStateOutputPort("symbol_count", DiscreteStateIndex(self._count))
         self.DeclareStateOutputPort("symbol_time", DiscreteStateIndex(self._time))
         self.DeclareStateOutputPort("classes", DiscreteStateIndex(self._classes))
+        self.DeclareStateOutputPort("symbol_event", DiscreteStateIndex(self._event))
 
     @property
     def bands(self) -> sym.ClassBands:
@@ -82,22 +91,28 @@ class HapticSymbolizer(LeafSystem):
         return self._bands.num_symbols
 
     def _update(self, context, discrete_state):
-        old = context.get_discrete_state(self._classes).value().tolist()
-        sample = self._sensors.Eval(context).tolist()
-        values = [sample[i] for i in self._signals]
-        t = context.get_time()
+        # discrete_state arrives holding the current state (Drake's LeafSystem dispatch),
+        # cheaper to read than the context. Most ticks emit nothing: read only what they need.
+        old = discrete_state.value(self._classes).tolist()
+        values = self._sensors.Eval(context).tolist()
+        if not self._select_all:
+            values = [values[i] for i in self._signals]
         try:
             if old[0] < 0:
                 new = self._bands.initial_classes(values)
             else:
-                new = self._bands.next_classes([int(c) for c in old], values)
+                new = self._bands.next_classes(old, values)  # float classes compare exactly
         except ValueError as e:
-            raise ValueError(f"HapticSymbolizer at t = {t:.6f} s: {e}") from None
+            raise ValueError(f"HapticSymbolizer at t = {context.get_time():.6f} s: {e}") from None
         if list(new) == old:
-            return EventStatus.DidNothing()
-        count = context.get_discrete_state(self._count).GetAtIndex(0) + 1.0
+            return _DID_NOTHING
+        new = [int(c) for c in new]
+        t = context.get_time()
+        symbol = float(self._bands.pack(new))
+        count = float(discrete_state.value(self._count)[0]) + 1.0
         discrete_state.set_value(self._classes, [float(c) for c in new])
-        discrete_state.set_value(self._symbol, [float(self._bands.pack(new))])
+        discrete_state.set_value(self._symbol, [symbol])
         discrete_state.set_value(self._count, [count])
         discrete_state.set_value(self._time, [t])
-        return EventStatus.Succeeded()
+        discrete_state.set_value(self._event, [t, symbol, count])
+        return _SUCCEEDED

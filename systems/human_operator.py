@@ -9,6 +9,9 @@ from pydrake.systems.framework import BasicVector, DiscreteStateIndex, EventStat
 
 from intentsim.systems import operator_planning as op
 
+# One instance each instead of one per call (Drake copies the returned status).
+_SUCCEEDED, _DID_NOTHING = EventStatus.Succeeded(), EventStatus.DidNothing()
+
 
 class HumanOperator(LeafSystem):
     """The hand as an impedance tracking planned minimum-jerk references, plus the
@@ -92,17 +95,18 @@ class HumanOperator(LeafSystem):
         position = float(self._device_state.Eval(context)[0])
         self._write(discrete_state, op.initial_state(self._seed_of(context), position,
                                                      context.get_time(), self._params))
-        return EventStatus.Succeeded()
+        return _SUCCEEDED
 
     def _update(self, context, discrete_state):
-        old = self.planner_state(context)
+        # discrete_state arrives holding the current state (Drake's LeafSystem dispatch).
+        old = discrete_state.value(self._planner).tolist()
         x, v = self._device_state.Eval(context).tolist()
         new = op.planner_step(old, self._seed_of(context), context.get_time(), x, v,
                               self._params)
         if new == old:
-            return EventStatus.DidNothing()
+            return _DID_NOTHING
         self._write(discrete_state, new)
-        return EventStatus.Succeeded()
+        return _SUCCEEDED
 
     def _calc_hand_force(self, context, output):
         state = context.get_discrete_state(self._planner).value().tolist()

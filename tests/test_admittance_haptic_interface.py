@@ -101,3 +101,23 @@ def test_non_finite_force_is_an_error():
     context = system.CreateDefaultContext()
     with pytest.raises(ValueError, match="hand force is nan"):
         step(system, context, math.nan)
+
+
+def test_set_initial_position_and_tick_state():
+    system = AdmittanceHapticInterface(seed=3)
+    context = system.CreateDefaultContext()
+    step(system, context, 20.0)
+    system.set_initial_position(context, 0.25)
+    assert system.tick_state(context) == hf.initial_tick_state(0.25)
+    assert system.seed(context) == 3  # kept
+    np.testing.assert_array_equal(system.GetOutputPort("sensors").Eval(context),
+                                  [0.25, 0, 0, 0])
+    np.testing.assert_array_equal(system.GetOutputPort("device_state").Eval(context), [0.25, 0])
+    np.testing.assert_array_equal(system.GetOutputPort("object_state").Eval(context), [0.25, 0])
+    # The outputs follow the tick state after an update too.
+    step(system, context, 20.0)
+    state = system.tick_state(context)
+    np.testing.assert_array_equal(system.GetOutputPort("device_state").Eval(context), state[:2])
+    np.testing.assert_array_equal(system.GetOutputPort("object_state").Eval(context),
+                                  state[3:5])
+    assert system.GetOutputPort("sensors").Eval(context)[0] == state[6]

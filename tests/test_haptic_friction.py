@@ -173,3 +173,18 @@ def test_admittance_loop_tracks_the_virtual_object():
     assert worst < 1e-3
     assert state[3] > 0.15  # the object was dragged (past the 14.7 N breakaway)
     assert state[4] == 0.0  # and is stuck again at the end
+
+
+def test_tick_coefficients_give_the_same_tick():
+    params = hf.InterfaceParameters(sensors=hf.SensorParameters(velocity_cutoff_hz=50.0))
+    coefficients = hf.tick_coefficients(params)
+    assert coefficients.breakaway_force == params.friction.breakaway_force
+    assert coefficients.velocity_alpha == hf.velocity_filter_gain(50.0, params.period)
+    a = b = hf.initial_tick_state(0.0)
+    for force in (20.0, 20.0, -3.0, 0.0, 16.0):
+        (a, sample_a), (b, sample_b) = (hf.admittance_tick(a, force, 0.3, -0.2, params),
+                                        hf.admittance_tick(b, force, 0.3, -0.2, coefficients))
+        assert a == b and sample_a == sample_b
+    params.period = 0.0
+    with pytest.raises(ValueError, match="period"):
+        hf.tick_coefficients(params)

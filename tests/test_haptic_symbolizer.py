@@ -22,6 +22,9 @@ def feed(system, samples, period=1e-3):
         context.SetDiscreteState(values)
         rows.append([system.GetOutputPort(name).Eval(context)[0]
                      for name in ("symbol", "symbol_count", "symbol_time")])
+        # The combined port agrees with the three single ones.
+        np.testing.assert_array_equal(system.GetOutputPort("symbol_event").Eval(context),
+                                      [rows[-1][2], rows[-1][0], rows[-1][1]])
     return np.array(rows)
 
 
@@ -29,7 +32,7 @@ def test_ports_and_initial_outputs():
     system = HapticSymbolizer()
     assert system.get_input_port(0).get_name() == "sensors"
     names = [system.get_output_port(i).get_name() for i in range(system.num_output_ports())]
-    assert names == ["symbol", "symbol_count", "symbol_time", "classes"]
+    assert names == ["symbol", "symbol_count", "symbol_time", "classes", "symbol_event"]
     context = system.CreateDefaultContext()
     assert system.GetOutputPort("symbol_count").Eval(context)[0] == 0
     np.testing.assert_array_equal(system.GetOutputPort("classes").Eval(context), [-1] * 4)

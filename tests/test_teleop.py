@@ -8,6 +8,7 @@ import pytest
 from intentsim.diagrams import teleop_scenario as ts
 from intentsim.diagrams.teleop import (
     build_teleop_diagram,
+    logged_signal_names,
     phase_segments,
     simulate_teleop,
     symbol_events,
@@ -27,7 +28,10 @@ def test_builds_with_named_ports_and_no_algebraic_loop():
     assert {"hand_force", "sensors", "device_state", "object_state", "true_phase", "task",
             "task_index", "symbol", "symbol_count", "phase_probabilities", "predicted_phase",
             "log_likelihoods"} <= names
-    assert {"sensors", "true_phase", "predicted_phase", "symbols"} <= set(loggers)
+    assert set(loggers) == {"signals", "symbols"}
+    layout = dict(logged_signal_names(diagram))
+    assert layout["sensors"] == 4 and layout["predicted_phase"] == 1
+    assert sum(layout.values()) == loggers["signals"].get_input_port().size()
     assert "classifier" in diagram.GetGraphvizString()
     context = diagram.CreateDefaultContext()
     diagram.GetOutputPort("hand_force").Eval(context)  # evaluates without a loop
@@ -63,8 +67,19 @@ def test_seeded_and_reproducible():
     b = simulate_teleop(base, built=built)
     c = simulate_teleop(dataclasses.replace(base, seed=9), built=built)  # reseeded diagram
     np.testing.assert_array_equal(a["sensors"], b["sensors"])
+    np.testing.assert_array_equal(a.symbols, b.symbols)
     assert not np.array_equal(a["sensors"], c["sensors"])
     assert "predicted_phase" not in a.signals
+    assert a["device_state"].shape == (a.times.size, 2) and a["task_index"].ndim == 1
+
+
+def test_without_signal_loggers_symbols_are_still_recorded():
+    scenario = dataclasses.replace(ts.TeleopScenario(), duration=1.0, log_period=0.0,
+                                   classifier=ts.NoClassifier())
+    diagram, loggers = build_teleop_diagram(scenario)
+    assert set(loggers) == {"symbols"}
+    run = simulate_teleop(scenario, built=(diagram, loggers))
+    assert run.signals == {} and run.symbols.size > 0
 
 
 def test_motion_only_symbols_have_no_force_bits():
