@@ -100,7 +100,7 @@ def bench_hmm(quick: bool) -> dict:
     z = np.concatenate([dataset.z[np.isfinite(dataset.z).all(axis=1)]] * 40)
     items = bank.item_positions
     feats = batch_features(z, items, bank.feature_set, bank.moving_average_window)
-    models = [bank.models[k] for k in range(bank.n_classes)]
+    models = [bank.to_hmmlearn(k) for k in range(bank.n_classes)]
     repeats = 3 if quick else 7
     result = {}
     for length in (100, 1000, 10000):

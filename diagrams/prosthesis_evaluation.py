@@ -135,8 +135,11 @@ def evaluate_hmm(dataset: ReachDataset, scenario: ps.ProsthesisScenario, model: 
                               config["n_restarts"], seed=seed + f)
             path = Path(tmp) / f"fold{f}.npz"
             bank.save(path)
+            # The HMM sees the raw tracker output, as it was trained: in the paper the
+            # moving average is one of its feature sets (O(2)), not a prefilter.
             fold_scenario = dataclasses.replace(
-                scenario, estimator=ps.HmmBank(model=str(path), undecided_steps=skip))
+                scenario, prefilter=ps.NoPrefilter(),
+                estimator=ps.HmmBank(model=str(path), undecided_steps=skip))
             runs += run_reaches(fold_scenario, dataset, test, jobs=jobs, progress=progress,
                                 desc=f"HMM fold {f + 1}/{folds}")
     runs.sort(key=lambda run: run["reach"])

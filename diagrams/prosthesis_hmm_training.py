@@ -39,11 +39,21 @@ Selection: the smallest N_M whose mean test error on the 100 % basis is within
 among those, the lowest test error, then the lowest feature-set number
 ("among models with similar performance the simpler one is preferred").
 
-The grid runs through joblib (any backend: ``joblib.parallel_backend("dask")``
-takes it to a cluster); every finished cell is written as one JSON file in the
-checkpoint directory, named by its feature set, N_M and N_B and stamped with a
-fingerprint of the dataset and settings. Seeds are a function of (seed,
-feature set, N_M, fold) only, so a resumed grid equals an uninterrupted one.
+The grid runs through joblib's active backend (``with
+joblib.parallel_config(backend="dask"): run_grid(...)`` takes it to a cluster;
+backends without result generators, such as ``multiprocessing``, run batches of
+``jobs`` cells). Every finished cell is written by the calling process as one
+JSON file in the checkpoint directory, named by its feature set, N_M and N_B
+and stamped with a fingerprint of the dataset and settings; cells of another
+fingerprint are refused, not mixed in. Seeds are a function of (seed, feature
+set, N_M, fold) only, so a resumed grid equals an uninterrupted one. Each fit
+runs with one BLAS/OpenMP thread (parallelism is over cells).
+
+Cost (measured on this 2-core machine, default dataset of 160 reaches): one
+restart of one fold's bank (4 classes) takes about 1 s at N_M = 4, 3 s at 8,
+11 s at 16, 22 s at 24, 36 s at 32, 61 s at 42; a cell is 5 folds x N_B
+restarts of that. ``--grid quick`` (N_B = 2) takes about 5 core-minutes;
+``--grid paper`` extrapolates to about 74 core-hours.
 """
 
 from __future__ import annotations
@@ -64,7 +74,7 @@ from pathlib import Path
 import numpy as np
 
 from intentsim.diagrams import prosthesis_metrics as metrics
-from intentsim.systems.hmm_bank import HmmBank, prefix_log_likelihoods
+from intentsim.systems.hmm_bank import HmmBank, default_file_mode, prefix_log_likelihoods
 from intentsim.systems.hmm_features import (
     DEFAULT_WINDOW,
     FEATURE_SETS,
@@ -316,11 +326,11 @@ def cross_validate(data: ReachData, feature_set: int, n_states: int, n_restarts:
             "test": classification_error(bank, [data.z[r] for r in test], data.labels[test],
                                          skip=skip),
         })
-    mean = {
-        split: {b: float(np.mean([f[split][b] for f in folds if f[split][b] is not None]))
-                for b in metrics.BASES}
-        for split in ("train", "test")
-    }
+    def fold_mean(split, basis):
+        values = [f[split][basis] for f in folds if f[split][basis] is not None]
+        return float(np.mean(values)) if values else None  # None: no reach long enough
+
+    mean = {split: {b: fold_mean(split, b) for b in metrics.BASES} for split in ("train", "test")}
     return {"feature_set": int(feature_set), "n_states": int(n_states),
             "n_restarts": int(n_restarts), "folds": folds, "train_error": mean["train"],
             "test_error": mean["test"], "seconds": time.perf_counter() - start}
@@ -356,12 +366,30 @@ def _write_json(path: Path, payload: dict) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     with os.fdopen(fd, "w") as f:
         json.dump(payload, f, indent=1)
+    os.chmod(tmp, default_file_mode())
     os.replace(tmp, path)
 
 
 def _cell_task(data, feature_set, n_states, n_restarts, seed, n_folds, options, skip):
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)  # "not converging" chatter
     return cross_validate(data, feature_set, n_states, n_restarts, seed, n_folds, options, skip)
+
+
+def _finished(tasks: list, jobs: int):
+    """Results of joblib ``tasks`` as they finish, through the active joblib backend.
+
+    Backends without result generators (``multiprocessing``, Ray's) run in
+    batches of ``jobs`` tasks instead, so results still arrive batch by batch.
+    """
+    from joblib import Parallel
+
+    try:
+        parallel = Parallel(n_jobs=jobs, return_as="generator_unordered")
+    except ValueError:  # "Backend ... does not support return_as=generator_unordered"
+        for start in range(0, len(tasks), jobs):
+            yield from Parallel(n_jobs=jobs)(tasks[start:start + jobs])
+        return
+    yield from parallel(tasks)
 
 
 def run_grid(data: ReachData, grid: GridSpec, *, checkpoint: Path | None = None, jobs: int = 1,
@@ -374,7 +402,7 @@ def run_grid(data: ReachData, grid: GridSpec, *, checkpoint: Path | None = None,
     cell is written there as soon as it finishes (by this process, so workers
     need no shared disk), then ``on_cell_done(cell)`` is called.
     """
-    from joblib import Parallel, delayed
+    from joblib import delayed
     from tqdm import tqdm
 
     jobs = _as_int(jobs, "jobs")
@@ -390,12 +418,12 @@ def run_grid(data: ReachData, grid: GridSpec, *, checkpoint: Path | None = None,
     todo = [c for c in grid.cells if c not in done]
     # The most expensive cells first, so the last worker is not left alone with one.
     todo.sort(key=lambda c: -c[1])
-    tasks = (delayed(_cell_task)(data, f, n, grid.n_restarts, seed, n_folds, options, skip)
-             for f, n in todo)
+    tasks = [delayed(_cell_task)(data, f, n, grid.n_restarts, seed, n_folds, options, skip)
+             for f, n in todo]
     with tqdm(total=len(grid.cells), initial=len(done), desc=f"HMM grid ({grid.name})",
               unit="cell", disable=not progress) as bar:
         if todo:
-            for cell in Parallel(n_jobs=jobs, return_as="generator_unordered")(tasks):
+            for cell in _finished(tasks, jobs):
                 cell["fingerprint"] = fingerprint
                 if checkpoint is not None:
                     _write_json(cell_path(checkpoint, cell["feature_set"], cell["n_states"],
@@ -414,8 +442,12 @@ def select_configuration(cells: list[dict], tolerance: float = 0.01,
         raise ValueError("no grid cells to select from")
     if not (math.isfinite(tolerance) and tolerance >= 0):
         raise ValueError(f"tolerance must be >= 0, got {tolerance!r}")
-    best = min(c["test_error"][basis] for c in cells)
-    near = [c for c in cells if c["test_error"][basis] <= best + tolerance]
+    scored = [c for c in cells if c["test_error"][basis] is not None]
+    if not scored:
+        raise ValueError(f"no grid cell has a test error on the {basis}% basis (reaches "
+                         "shorter than the undecided frames?)")
+    best = min(c["test_error"][basis] for c in scored)
+    near = [c for c in scored if c["test_error"][basis] <= best + tolerance]
     return min(near, key=lambda c: (c["n_states"], c["test_error"][basis], c["feature_set"]))
 
 
@@ -518,7 +550,7 @@ def run(args: argparse.Namespace) -> int:
                       chosen["n_states"], chosen["n_restarts"], seed=args.seed)
     training = dict(bank.training)
     training.update({
-        "dataset": str(args.dataset), "dataset_sha256": data.fingerprint, "grid": grid.name,
+        "dataset": args.dataset.name, "dataset_sha256": data.fingerprint, "grid": grid.name,
         "selection_tolerance": args.tolerance, "n_folds": args.folds,
         "cv_test_error": chosen["test_error"], "cv_train_error": chosen["train_error"],
         "cv_folds": chosen["folds"],

@@ -78,7 +78,9 @@ class HmmBank:
 
     ``model`` is a path to a model file, or empty for the model shipped for the
     default scene. ``undecided_steps`` frames pass before the first decision
-    (T + Q = 25 matches the particle filter, for a fair comparison).
+    (T + Q = 25 matches the particle filter, for a fair comparison). The bank is
+    trained on the raw tracker output (the paper's moving average is one of its
+    feature sets, O(2)), so pair it with ``prefilter: !NoPrefilter {}``.
     """
 
     model: str = ""

@@ -120,9 +120,16 @@ class HmmBank:
         object.__setattr__(self, "classes", classes)
         object.__setattr__(self, "models", models)
         if self.kind == "gaussian":
+            layouts = {m.emissions.layout for m in models}
+            if len(layouts) != 1:
+                raise ValueError(f"all models must have the same covariance layout, got {layouts}")
             self._check_gaussian(models[0].emissions.n_features)
             scoring = models
         else:
+            given = [n for n in ("feature_set", "scaler_mean", "scaler_scale", "item_positions")
+                     if getattr(self, n) is not None]
+            if given:
+                raise ValueError(f"a categorical bank has no {', '.join(given)}")
             p = float(self.emission_pseudocount)
             if not (math.isfinite(p) and p >= 0):
                 raise ValueError(f"emission_pseudocount must be finite and >= 0, got {p!r}")
@@ -318,6 +325,8 @@ def prosthesis_step(bank: HmmBank, items, state: OnlineState, z) -> OnlineState:
 
     A non-finite ``z`` is skipped (the same state is returned).
     """
+    if bank.kind != "gaussian":
+        raise ValueError("prosthesis_step needs a gaussian bank")
     features, feats = stream_step(
         state.features, z, items, bank.feature_set, bank.moving_average_window
     )
@@ -347,6 +356,8 @@ def teleop_step(bank: HmmBank, state: OnlineState, symbol, windows) -> tuple[Onl
     Returns ``(new_state, deciding_window_length)``. Raises ValueError if the
     symbol is not an integer in ``[0, n_features)``.
     """
+    if bank.kind != "categorical" or bank.n_classes != 2:
+        raise ValueError("teleop_step needs a categorical bank with 2 classes")
     symbol = int(bank.scoring_models[0].emissions.symbols(np.array([symbol]))[0])
     size = state.history.shape[0]
     history = np.concatenate([state.history[1:], [symbol]]) if size else state.history
@@ -394,11 +405,19 @@ def save_bank(bank: HmmBank, path) -> Path:
     try:
         with os.fdopen(fd, "wb") as f:
             np.savez_compressed(f, **arrays)
+        os.chmod(tmp, default_file_mode())  # mkstemp makes 0600; a model is for everyone
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def default_file_mode() -> int:
+    """What ``open(path, "w")`` would give a new file: 0o666 minus the umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 class _Reader:
@@ -494,6 +513,8 @@ def load_bank(path, kind: str | None = None, scene=None) -> HmmBank:
             or malformed arrays, other format version, wrong kind, wrong item count.
     """
     source = str(path)
+    if kind is not None and kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS} or None, got {kind!r}")
     try:
         npz = np.load(path, allow_pickle=False)
         if not isinstance(npz, np.lib.npyio.NpzFile):

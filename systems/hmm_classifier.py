@@ -97,10 +97,22 @@ class HmmClassifier(LeafSystem):
         scene=None,
         period: float | None = None,
         offset: float = 0.0,
-        undecided_steps: int = 0,
-        windows=DEFAULT_WINDOWS,
+        undecided_steps: int | None = None,
+        windows=None,
         min_symbols: int | None = None,
     ):
+        """
+        Args:
+            bank: the per-class models; its kind selects the mode.
+            scene: prosthesis: the scene whose items the features are relative to
+                (default: the item positions stored in the bank).
+            period: update / polling period in seconds (default 1/30 s or 1 ms).
+            offset: time of the first update (s).
+            undecided_steps: prosthesis: valid samples before the first decision (0).
+            windows: teleoperation: window lengths (default (8, 10, 12)).
+            min_symbols: teleoperation: symbols before the first decision
+                (default ``min(windows)``).
+        """
         super().__init__()
         if not isinstance(bank, hb.HmmBank):
             raise TypeError(f"bank must be an HmmBank, got {type(bank).__name__}")
@@ -113,10 +125,20 @@ class HmmClassifier(LeafSystem):
         if not (math.isfinite(offset) and offset >= 0):
             raise ValueError(f"offset must be a non-negative number of seconds, got {offset!r}")
         self._period = float(period)
+        # Arguments of the other mode are an error, not silently ignored.
+        other = (
+            {"windows": windows, "min_symbols": min_symbols}
+            if self._mode == "prosthesis"
+            else {"scene": scene, "undecided_steps": undecided_steps}
+        )
+        stray = [name for name, value in other.items() if value is not None]
+        if stray:
+            raise ValueError(f"{', '.join(stray)}: not used in {self._mode} mode "
+                             f"(a {bank.kind} bank)")
         if self._mode == "prosthesis":
-            self._init_prosthesis(scene, undecided_steps)
+            self._init_prosthesis(scene, 0 if undecided_steps is None else undecided_steps)
         else:
-            self._init_teleop(windows, min_symbols)
+            self._init_teleop(DEFAULT_WINDOWS if windows is None else windows, min_symbols)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, float(offset), self._update)
         # The same handler on demand (CalcForcedDiscreteVariableUpdate), for stepping by hand.
         self.DeclareForcedDiscreteUpdateEvent(self._update)
@@ -158,12 +180,13 @@ class HmmClassifier(LeafSystem):
                 f"a teleoperation (categorical) bank must have 2 classes (transport, positioning),"
                 f" got {bank.n_classes}: {list(bank.classes)}"
             )
-        try:
-            windows = tuple(int(w) for w in windows)
-        except (TypeError, ValueError):
-            raise ValueError(f"windows must be positive integers, got {windows!r}") from None
-        if not windows or min(windows) < 1:
-            raise ValueError(f"windows must be positive integers, got {windows!r}")
+        windows = tuple(windows) if np.iterable(windows) else ()
+        if not windows or not all(
+            isinstance(w, (int, np.integer)) and not isinstance(w, bool) and w >= 1
+            for w in windows
+        ):
+            raise ValueError(f"windows must be a sequence of integers >= 1, got {windows!r}")
+        windows = tuple(int(w) for w in windows)
         self._windows = windows
         if min_symbols is None:
             min_symbols = min(windows)
@@ -226,7 +249,7 @@ class HmmClassifier(LeafSystem):
     def _calc_prediction(self, context, output) -> None:
         count = self.observation_count(context)
         if self._mode == "prosthesis":
-            decided = count > max(self._undecided_steps, 0) and count > 0
+            decided = count > self._undecided_steps  # >= 0, so never before the first
         else:
             decided = count >= self._min_symbols
         output.SetAtIndex(0, float(np.argmax(self._log_likelihoods(context))) if decided else -1.0)

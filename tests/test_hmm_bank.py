@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from hmmlearn import hmm
 
+from intentsim.models import model_path, read_text
 from intentsim.systems import hmm_bank as hb
 from intentsim.systems.hmm_features import batch_features
-from intentsim.systems.scene import make_scene
+from intentsim.systems.scene import make_scene, scene_from_yaml
 
 ITEMS = np.array([[-0.2, 0.06, -0.08], [0.0, 0.06, -0.08], [0.2, 0.06, -0.08]])
 NAMES = ("left", "middle", "right")
@@ -167,6 +168,10 @@ def test_bank_validation():
         hb.HmmBank("gaussian", ("a", "a", "b"), good.models, feature_set=3)
     with pytest.raises(ValueError, match="not a categorical HMM"):
         hb.HmmBank("categorical", NAMES, good.models)
+    with pytest.raises(ValueError, match="a categorical bank has no feature_set"):
+        hb.HmmBank("categorical", ("a", "b"), categorical_bank().models, feature_set=3)
+    with pytest.raises(ValueError, match="needs a gaussian bank"):
+        hb.prosthesis_step(categorical_bank(), ITEMS, hb.initial_online_state(good), ITEMS[0])
     with pytest.raises(ValueError, match="scaler_scale must be positive"):
         hb.HmmBank("gaussian", NAMES, good.models, feature_set=3, scaler_mean=good.scaler_mean,
                    scaler_scale=-good.scaler_scale, item_positions=ITEMS)
@@ -190,6 +195,7 @@ def test_save_load_round_trip(tmp_path, make):
     path = hb.save_bank(bank, tmp_path / "bank.npz")
     assert path == tmp_path / "bank.npz" and path.is_file()
     assert list(tmp_path.iterdir()) == [path]  # no temporary file left behind
+    assert path.stat().st_mode & 0o777 == hb.default_file_mode()  # not mkstemp's 0600
     loaded = hb.load_bank(path, kind=bank.kind)
     assert loaded.kind == bank.kind and loaded.classes == bank.classes
     assert loaded.feature_set == bank.feature_set and loaded.training == bank.training
@@ -257,9 +263,14 @@ def test_rejects_wrong_version(saved, tmp_path):
         hb.load_bank(bad)
 
 
-def test_rejects_wrong_kind(saved):
+def test_rejects_wrong_kind(saved, tmp_path):
     with pytest.raises(ValueError, match=r"good.npz.*gaussian HMM bank, expected a categorical"):
         hb.load_bank(saved, kind="categorical")
+    teleop = hb.save_bank(categorical_bank(), tmp_path / "teleop.npz")
+    with pytest.raises(ValueError, match=r"teleop.npz.*categorical HMM bank, expected a gaussian"):
+        hb.load_bank(teleop, kind="gaussian")
+    with pytest.raises(ValueError, match="kind must be one of"):
+        hb.load_bank(saved, kind="discrete")
 
 
 def test_rejects_wrong_item_count(saved):
@@ -302,3 +313,16 @@ def test_rejects_other_files(saved, tmp_path):
     with pytest.raises(FileNotFoundError):
         hb.load_bank(tmp_path / "nothing.npz")
     assert zipfile.is_zipfile(saved)
+
+
+def test_the_shipped_prosthesis_model_fits_the_default_scene():
+    default = scene_from_yaml(read_text("prosthesis_scene.yaml"))
+    bank = hb.load_bank(model_path("prosthesis_hmm.npz"), kind="gaussian", scene=default)
+    assert bank.classes == default.item_names
+    np.testing.assert_allclose(bank.item_positions, default.item_positions)
+    assert bank.n_restarts == 15 and set(bank.training["cv_test_error"]) == {"100", "75", "50"}
+    # A reach that ends on item 3 is classified as item 3 at the end.
+    start, goal = np.array([0.0, 0.03, 0.4]), default.item_positions[2]
+    s = np.linspace(0, 1, 90)[:, None]
+    z = start + (10 * s**3 - 15 * s**4 + 6 * s**5) * (goal - start)
+    assert np.argmax(hb.prefix_log_likelihoods(bank, z)[:, -1]) == 2

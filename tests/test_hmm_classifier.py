@@ -151,8 +151,14 @@ def test_constructor_errors():
         HmmClassifier(gaussian_bank(), undecided_steps=-1)
     with pytest.raises(ValueError, match="windows"):
         HmmClassifier(categorical_bank(), windows=(8, 0))
+    with pytest.raises(ValueError, match="windows"):
+        HmmClassifier(categorical_bank(), windows=(8.5,))
     with pytest.raises(ValueError, match="min_symbols"):
         HmmClassifier(categorical_bank(), min_symbols=0)
+    with pytest.raises(ValueError, match="windows: not used in prosthesis mode"):
+        HmmClassifier(gaussian_bank(), windows=(8,))
+    with pytest.raises(ValueError, match="scene, undecided_steps: not used in teleop mode"):
+        HmmClassifier(categorical_bank(), scene=scene(3), undecided_steps=25)
 
 
 # ---------------------------------------------------------------- teleoperation

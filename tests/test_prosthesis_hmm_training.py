@@ -117,6 +117,17 @@ def test_classification_error_is_the_mean_per_reach_error(bank, scene):
         np.mean(expected))
 
 
+def test_short_reaches_are_left_out_of_the_error(bank, scene):
+    _, z, labels = synthetic_reaches(scene, per_item=1, seed=6)
+    full = tr.classification_error(bank, z, labels, skip=5)
+    short = [reach[:4] for reach in z]  # shorter than the 5 undecided frames
+    assert tr.classification_error(bank, z + short, np.concatenate([labels, labels]),
+                                   skip=5) == full
+    assert tr.classification_error(bank, short, labels, skip=5) == {
+        "100": None, "75": None, "50": None}
+    assert tr.online_predictions(bank, z[0][:1]).shape == (1,)
+
+
 def test_train_bank_errors(data, scene):
     with pytest.raises(ValueError, match="no training reach for item 'item4'"):
         tr.train_bank(data.t[:15], data.z[:15], data.labels[:15], scene, 1, 1, 1, options=FAST)
@@ -187,11 +198,14 @@ def test_interrupted_grid_resumes_to_the_same_result(data, uninterrupted, tmp_pa
                     progress=False)
 
 
-@pytest.mark.slow  # starting loky worker processes costs more than the grid itself
-def test_grid_results_do_not_depend_on_workers(data, uninterrupted):
+@pytest.mark.parametrize("backend", ["loky", "multiprocessing"])
+def test_grid_results_do_not_depend_on_workers(data, uninterrupted, backend):
+    from joblib import parallel_config
+
     cells, _ = uninterrupted
-    parallel = tr.run_grid(data, TINY, jobs=2, n_folds=3, options=FAST, skip=5,
-                           progress=False)
+    with parallel_config(backend=backend):  # multiprocessing has no result generator
+        parallel = tr.run_grid(data, TINY, jobs=2, n_folds=3, options=FAST, skip=5,
+                               progress=False)
     assert strip_time(parallel) == strip_time(cells)
 
 
