@@ -43,8 +43,8 @@ def format_run(run, scene, every: int = 5) -> str:
             p = run["item_probabilities"][k]
             tta = run["time_to_arrive"][k]
             label = names[item] if item >= 0 else "none"
-            line += (f" | {label:>9} {p[item] if item >= 0 else p.max():5.2f} "
-                     f"{tta if tta >= 0 else float('nan'):7.2f}")
+            tta_text = f"{tta:7.2f}" if tta >= 0 else f"{'-':>7}"  # -1: not estimated
+            line += f" | {label:>9} {p[item] if item >= 0 else p.max():5.2f} {tta_text}"
         lines.append(line)
     truth = names[int(run["intended_item"][0])]
     lines.append(f"intended item: {truth}; reach duration {run.times[-1]:.2f} s, "
