@@ -351,14 +351,19 @@ def teleop_step(bank: HmmBank, state: OnlineState, symbol, windows) -> tuple[Onl
     windows of the last ``w`` symbols for each ``w`` in ``windows`` (the whole
     history while it is shorter) are scored by both models and the window with
     the largest log-likelihood difference sets ``log_likelihoods``. Cost is
-    O(Σ_w w N²), bounded whatever the length of the stream.
+    O(max(windows) N²) (one backward sweep per model scores every window),
+    bounded whatever the length of the stream.
 
     Returns ``(new_state, deciding_window_length)``. Raises ValueError if the
     symbol is not an integer in ``[0, n_features)``.
     """
     if bank.kind != "categorical" or bank.n_classes != 2:
         raise ValueError("teleop_step needs a categorical bank with 2 classes")
-    symbol = int(bank.scoring_models[0].emissions.symbols(np.array([symbol]))[0])
+    if (isinstance(symbol, (int, float, np.integer, np.floating)) and 0 <= symbol < bank.n_features
+            and float(symbol).is_integer()):
+        symbol = int(symbol)  # the common case, without array validation
+    else:  # anything else is validated (and rejected with a clear error) as an array
+        symbol = int(bank.scoring_models[0].emissions.symbols(np.array([symbol]))[0])
     size = state.history.shape[0]
     history = np.concatenate([state.history[1:], [symbol]]) if size else state.history
     n = min(state.count + 1, size)

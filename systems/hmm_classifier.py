@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+from pydrake.systems.framework import BasicVector, DiscreteStateIndex, EventStatus, LeafSystem
 
 from intentsim.systems import hmm_bank as hb
 from intentsim.systems.hmm_forward import softmax_log_likelihoods
@@ -15,6 +15,10 @@ PROSTHESIS_PERIOD = 1.0 / 30.0
 TELEOP_PERIOD = 1e-3
 #: Stefanov et al., section III.C: windows of the last 8, 10 and 12 symbols.
 DEFAULT_WINDOWS = (8, 10, 12)
+
+# One instance each instead of one per call (Drake copies the returned status).
+_SUCCEEDED, _DID_NOTHING = EventStatus.Succeeded(), EventStatus.DidNothing()
+_EMPTY = np.zeros(0)
 
 
 class HmmClassifier(LeafSystem):
@@ -75,7 +79,9 @@ class HmmClassifier(LeafSystem):
     they are counted (:meth:`missed_symbols`) and only the present one is
     used. The last ``max(windows)`` symbols are kept; each new symbol forms
     windows of the last ``w`` symbols for every ``w`` in ``windows`` (the
-    whole history while it is shorter), both models score each window, and
+    whole history while it is shorter), both models score each window (one
+    backward sweep per model scores them all,
+    :func:`~intentsim.systems.hmm_forward.suffix_log_likelihoods`), and
     the window whose two log-likelihoods differ most decides (section III.C).
     Outputs: that window's ``log_likelihoods`` (2), their softmax
     ``phase_probabilities``, ``predicted_phase`` (argmax, or −1 while fewer
@@ -84,6 +90,10 @@ class HmmClassifier(LeafSystem):
     is not an integer in [0, M), or a count that decreases, stops the
     simulation with a ValueError naming the value and the time. Unseen (valid)
     symbols are harmless: the bank's scoring models are smoothed.
+
+    The 1 kHz poll is cheap when no symbol arrived (it reads ``symbol_count``
+    and one state value and returns); the outputs are computed once per symbol
+    and held in state (teleoperation outputs are state output ports).
 
     All outputs depend on the discrete state only (no direct feedthrough). The
     update also runs as a forced discrete update, so
@@ -137,11 +147,13 @@ class HmmClassifier(LeafSystem):
                              f"(a {bank.kind} bank)")
         if self._mode == "prosthesis":
             self._init_prosthesis(scene, 0 if undecided_steps is None else undecided_steps)
+            update = self._update_prosthesis
         else:
             self._init_teleop(DEFAULT_WINDOWS if windows is None else windows, min_symbols)
-        self.DeclarePeriodicDiscreteUpdateEvent(self._period, float(offset), self._update)
+            update = self._update_teleop
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, float(offset), update)
         # The same handler on demand (CalcForcedDiscreteVariableUpdate), for stepping by hand.
-        self.DeclareForcedDiscreteUpdateEvent(self._update)
+        self.DeclareForcedDiscreteUpdateEvent(update)
 
     # ------------------------------------------------------------ declarations
 
@@ -195,23 +207,21 @@ class HmmClassifier(LeafSystem):
         self._min_symbols = int(min_symbols)
         self._symbol = self.DeclareVectorInputPort("symbol", 1)
         self._symbol_count = self.DeclareVectorInputPort("symbol_count", 1)
-        self._history_index = self.DeclareDiscreteState(max(windows))
-        self._ll_index = self.DeclareDiscreteState(2)
-        # [symbols processed, last symbol_count seen, symbols missed, deciding window]
-        self._count_index = self.DeclareDiscreteState(4)
-        ll_ticket = {self.discrete_state_ticket(self._ll_index)}
-        counts_ticket = {self.discrete_state_ticket(self._count_index)}
-        self.DeclareVectorOutputPort(
-            "phase_probabilities", 2, self._calc_probabilities, prerequisites_of_calc=ll_ticket
-        )
-        self.DeclareVectorOutputPort(
-            "predicted_phase", 1, self._calc_prediction,
-            prerequisites_of_calc=ll_ticket | counts_ticket,
-        )
-        self.DeclareStateOutputPort("log_likelihoods", self._ll_index)
-        self.DeclareVectorOutputPort(
-            "deciding_window", 1, self._calc_deciding_window, prerequisites_of_calc=counts_ticket
-        )
+        # Plain ints: the handlers index with them at 1 kHz.
+        self._history_index = int(self.DeclareDiscreteState(max(windows)))
+        self._ll_index = int(self.DeclareDiscreteState(2))
+        # The outputs, computed once per symbol (uniform / undecided / no window before the first).
+        self._probabilities_index = int(self.DeclareDiscreteState(
+            softmax_log_likelihoods(np.zeros(2))))
+        self._phase_index = int(self.DeclareDiscreteState([-1.0]))
+        self._window_index = int(self.DeclareDiscreteState([0.0]))
+        # [symbols processed, last symbol_count seen, symbols missed]
+        self._count_index = int(self.DeclareDiscreteState(3))
+        for name, index in (("phase_probabilities", self._probabilities_index),
+                            ("predicted_phase", self._phase_index),
+                            ("log_likelihoods", self._ll_index),
+                            ("deciding_window", self._window_index)):
+            self.DeclareStateOutputPort(name, DiscreteStateIndex(index))
 
     # ------------------------------------------------------------ accessors
 
@@ -247,25 +257,14 @@ class HmmClassifier(LeafSystem):
         output.SetFromVector(softmax_log_likelihoods(self._log_likelihoods(context)))
 
     def _calc_prediction(self, context, output) -> None:
-        count = self.observation_count(context)
-        if self._mode == "prosthesis":
-            decided = count > self._undecided_steps  # >= 0, so never before the first
-        else:
-            decided = count >= self._min_symbols
+        # Prosthesis only (teleop outputs are state outputs set by _process_symbol).
+        decided = self.observation_count(context) > self._undecided_steps  # never before the 1st
         output.SetAtIndex(0, float(np.argmax(self._log_likelihoods(context))) if decided else -1.0)
 
     def _calc_time_to_arrive(self, context, output) -> None:
         output.SetAtIndex(0, -1.0)
 
-    def _calc_deciding_window(self, context, output) -> None:
-        output.SetAtIndex(0, context.get_discrete_state(self._count_index).value()[3])
-
     # ------------------------------------------------------------ update
-
-    def _update(self, context, discrete_state):
-        if self._mode == "prosthesis":
-            return self._update_prosthesis(context, discrete_state)
-        return self._update_teleop(context, discrete_state)
 
     def _update_prosthesis(self, context, discrete_state):
         if self._valid.HasValue(context) and not self._valid.Eval(context)[0] > 0.5:
@@ -288,33 +287,45 @@ class HmmClassifier(LeafSystem):
         return EventStatus.Succeeded()
 
     def _update_teleop(self, context, discrete_state):
-        counts = context.get_discrete_state(self._count_index).value().copy()
-        seen = float(self._symbol_count.Eval(context)[0])
-        if seen == counts[1]:
-            return EventStatus.DidNothing()
+        # Runs at 1 kHz, a symbol comes every ~80 ticks: poll with two scalar reads.
+        # discrete_state arrives holding the current state (Drake's LeafSystem dispatch).
+        seen = self._symbol_count.Eval(context)[0]
+        if seen == discrete_state.value(self._count_index)[1]:
+            return _DID_NOTHING
+        return self._process_symbol(context, discrete_state, float(seen))
+
+    def _process_symbol(self, context, discrete_state, seen: float):
+        count, last_seen, missed = discrete_state.value(self._count_index).tolist()
         t = context.get_time()
-        if not (math.isfinite(seen) and seen == round(seen) and seen > counts[1]):
+        if not (math.isfinite(seen) and seen == round(seen) and seen > last_seen):
             raise ValueError(
                 f"HmmClassifier: symbol_count must be an integer that only increases; got "
-                f"{seen!r} after {float(counts[1])!r} at t = {t:.6f} s"
+                f"{seen!r} after {last_seen!r} at t = {t:.6f} s"
             )
         symbol = float(self._symbol.Eval(context)[0])
         state = hb.OnlineState(
-            features=np.zeros(0),
-            alphas=np.zeros(0),
-            log_likelihoods=self._log_likelihoods(context).copy(),
-            count=int(counts[0]),
-            history=context.get_discrete_state(self._history_index).value().copy(),
+            features=_EMPTY,
+            alphas=_EMPTY,
+            log_likelihoods=discrete_state.value(self._ll_index).copy(),
+            count=int(count),
+            history=discrete_state.value(self._history_index).copy(),
         )
         try:
             new, window = hb.teleop_step(self._bank, state, symbol, self._windows)
         except ValueError as e:
             message = f"HmmClassifier: bad symbol {symbol!r} at t = {t:.6f} s: {e}"
             raise ValueError(message) from None
-        missed = counts[2] + (seen - counts[1] - 1)
-        discrete_state.get_mutable_vector(self._history_index).SetFromVector(new.history)
-        discrete_state.get_mutable_vector(self._ll_index).SetFromVector(new.log_likelihoods)
-        discrete_state.get_mutable_vector(self._count_index).SetFromVector(
-            [float(new.count), seen, missed, float(window)]
+        ll = new.log_likelihoods
+        if new.count >= self._min_symbols:
+            phase = float(np.argmax(ll))  # ties: the lower index
+        else:
+            phase = -1.0
+        discrete_state.set_value(self._history_index, new.history)
+        discrete_state.set_value(self._ll_index, ll)
+        discrete_state.set_value(self._probabilities_index, softmax_log_likelihoods(ll))
+        discrete_state.set_value(self._phase_index, [phase])
+        discrete_state.set_value(self._window_index, [float(window)])
+        discrete_state.set_value(
+            self._count_index, [float(new.count), seen, missed + (seen - last_seen - 1)]
         )
-        return EventStatus.Succeeded()
+        return _SUCCEEDED

@@ -37,6 +37,9 @@ COVARIANCE_LAYOUTS = ("diag", "full")
 
 _LOG_2PI = math.log(2.0 * math.pi)
 
+#: :func:`decide_by_windows`: log-likelihood differences this close (relative) are ties.
+TIE_RTOL = 1e-12
+
 
 def _check_stochastic(p: np.ndarray, name: str, tol: float = 1e-6) -> None:
     if not np.all(np.isfinite(p)) or np.any(p < 0):
@@ -215,6 +218,7 @@ class HmmParameters:
     transmat: np.ndarray
     emissions: Emissions
     _log_startprob: np.ndarray = dataclasses.field(init=False, repr=False)
+    _backward_rows: np.ndarray = dataclasses.field(init=False, repr=False)
 
     def __post_init__(self):
         pi = np.array(self.startprob, dtype=float)
@@ -229,6 +233,9 @@ class HmmParameters:
         object.__setattr__(self, "startprob", pi)
         object.__setattr__(self, "transmat", a)
         object.__setattr__(self, "_log_startprob", _log(pi))
+        # [A; π; column sums of A] (N+2, N): one product per backward step gives the next β,
+        # the window likelihood π·g and Σ_i (A g)_i to normalise with (see suffix_log_likelihoods).
+        object.__setattr__(self, "_backward_rows", np.vstack([a, pi, a.sum(axis=0)]))
 
     @property
     def n_states(self) -> int:
@@ -303,6 +310,47 @@ def log_likelihood(params: HmmParameters, X) -> float:
     return float(prefixes[-1]) if prefixes.size else 0.0
 
 
+def suffix_log_likelihoods(params: HmmParameters, X) -> np.ndarray:
+    """Log-likelihoods of every suffix of X: (T,), ``[log P(O_s..O_T | λ)]_s``.
+
+    One scaled *backward* sweep from the last observation gives them all: with
+    ``β_T = 1`` and ``β_{t-1} = A (b(O_t) ∘ β_t)``, the sequence starting at s
+    has ``P(O_s..O_T) = Σ_i π_i b_i(O_s) β_s(i)``, so scoring every window that
+    ends at the newest observation costs one O(T N²) pass instead of one forward
+    pass per window. Emissions are shifted by their per-observation maximum
+    (``b ∘ β`` never underflows as a whole) and β is renormalised to sum 1 at
+    every step, its log scale carried along. ``out[s]`` equals
+    ``log_likelihood(params, X[s:])`` to rounding error; a suffix the model
+    cannot produce is −inf (as every longer one then is). Empty X: empty array.
+    """
+    log_b = params.emissions.log_prob(X)
+    n_obs, n = log_b.shape
+    out = np.full(n_obs, -math.inf)
+    if n_obs == 0:
+        return out
+    shift = log_b.max(axis=1)  # NaN-propagating
+    if not shift.max() < math.inf:
+        raise ValueError("log emission densities must not be +inf or NaN")
+    if not shift.min() > -math.inf:  # an observation no state can emit: its row of e is 0
+        shift = np.where(shift > -math.inf, shift, 0.0)
+    e = np.exp(log_b - shift[:, None])
+    rows = params._backward_rows
+    shift = shift.tolist()
+    beta = np.ones(n)
+    log_scale = 0.0  # log of the factor dropped from β so far
+    for t in range(n_obs - 1, -1, -1):
+        g = e[t] * beta
+        v = rows.dot(g)  # [A g, π·g, Σ_i (A g)_i]
+        start, total = float(v[n]), float(v[n + 1])
+        if start > 0:
+            out[t] = math.log(start) + shift[t] + log_scale
+        if not total > 0:  # O_t..O_T cannot follow any state: longer suffixes neither
+            break
+        beta = v[:n] / total
+        log_scale += shift[t] + math.log(total)
+    return out
+
+
 def softmax_log_likelihoods(log_likelihoods) -> np.ndarray:
     """Normalised likelihoods ``exp(ℓ_k) / Σ_j exp(ℓ_j)`` (K,), stable for any finite ℓ.
 
@@ -328,26 +376,38 @@ def decide_by_windows(
     ``history`` (oldest first); both models score it; the window whose two
     log-likelihoods differ most decides. Windows longer than the history use
     the whole history (duplicates are scored once); ties go to the first
-    window in ``windows``.
+    window in ``windows``, and so do differences that exceed the best so far by
+    no more than rounding error (:data:`TIE_RTOL` times the window's
+    ``1 + |ℓ_0| + |ℓ_1|``), so that floating-point noise never decides between
+    windows that explain the data equally well. All windows come from one
+    :func:`suffix_log_likelihoods` sweep per model over the longest one.
 
     Returns ``(log_likelihoods (2,), deciding_window_length)``; with an empty
     history, ``(zeros, 0)``.
     """
     history = np.asarray(history)
+    windows = [int(w) for w in windows]
     best = (np.zeros(2), 0)
+    if not windows:
+        return best
+    longest = min(max(windows), history.shape[0])
+    if longest <= 0:
+        return best
+    # Every window ends at the newest symbol: one backward sweep per model scores them all.
+    suffixes = np.stack([suffix_log_likelihoods(p, history[-longest:]) for p in pair])
     best_gap = -1.0
     seen = set()
     for w in windows:
-        n = min(int(w), history.shape[0])
+        n = min(w, longest)
         if n <= 0 or n in seen:
             continue
         seen.add(n)
-        seq = history[-n:]
-        ll = np.array([log_likelihood(p, seq) for p in pair])
-        if np.all(np.isfinite(ll)):
-            gap = abs(ll[0] - ll[1])
+        ll = suffixes[:, longest - n].copy()
+        l0, l1 = float(ll[0]), float(ll[1])
+        if math.isfinite(l0) and math.isfinite(l1):
+            gap, tie = abs(l0 - l1), TIE_RTOL * (1.0 + abs(l0) + abs(l1))
         else:  # one model cannot explain the window: decisive; neither: no evidence
-            gap = 0.0 if np.all(ll == -math.inf) else math.inf
-        if gap > best_gap:
+            gap, tie = (0.0 if l0 == l1 == -math.inf else math.inf), 0.0
+        if gap > best_gap + tie:
             best, best_gap = (ll, n), gap
     return best

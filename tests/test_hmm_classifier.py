@@ -9,6 +9,7 @@ from test_hmm_bank import ITEMS, categorical_bank, gaussian_bank, scene
 
 from intentsim.systems import hmm_bank as hb
 from intentsim.systems.hmm_classifier import HmmClassifier
+from intentsim.systems.hmm_forward import softmax_log_likelihoods
 
 
 def outputs(system, context):
@@ -199,6 +200,8 @@ def test_teleop_decision_and_undecided_until_the_smallest_window():
         state, window = hb.teleop_step(bank, state, s, (8, 10, 12))
         out = outputs(system, context)
         np.testing.assert_allclose(out["log_likelihoods"], state.log_likelihoods, rtol=1e-12)
+        np.testing.assert_array_equal(out["phase_probabilities"],
+                                      softmax_log_likelihoods(out["log_likelihoods"]))
         assert out["deciding_window"][0] == window
         if i + 1 < 8:
             assert out["predicted_phase"][0] == -1
@@ -223,6 +226,29 @@ def test_teleop_processes_each_symbol_once_and_counts_missed_ones():
     step(system, context)
     assert system.observation_count(context) == 2 and system.missed_symbols(context) == 2
     assert outputs(system, context)["predicted_phase"][0] in (0, 1)
+
+
+def test_teleop_outputs_are_state_and_a_poll_without_a_new_count_reads_nothing_else():
+    system = HmmClassifier(categorical_bank(), min_symbols=2)
+    context = system.CreateDefaultContext()
+    # Every output is a state output port: it changes only with the state.
+    for i in range(system.num_output_ports()):
+        port = system.get_output_port(i)
+        assert not any(system.HasDirectFeedthrough(j, i) for j in range(2)), port.get_name()
+    feed(system, context, [3])
+    first = outputs(system, context)
+    assert first["predicted_phase"][0] == -1 and first["deciding_window"][0] == 1
+    before = context.get_discrete_state().Clone()
+    # Same count: the symbol input is not even read (an invalid one raises nothing).
+    system.GetInputPort("symbol").FixValue(context, [1e9])
+    step(system, context)
+    for g in range(before.num_groups()):
+        np.testing.assert_array_equal(context.get_discrete_state(g).value(), before.value(g))
+    feed(system, context, [5], start_count=1)
+    out = outputs(system, context)
+    assert out["predicted_phase"][0] == np.argmax(out["log_likelihoods"])
+    assert out["deciding_window"][0] == 2
+    assert not np.array_equal(out["log_likelihoods"], first["log_likelihoods"])
 
 
 def test_teleop_polling_in_a_simulation_and_bad_symbols():

@@ -19,6 +19,7 @@ from intentsim.systems.hmm_forward import (
     log_likelihood,
     smooth_emissionprob,
     softmax_log_likelihoods,
+    suffix_log_likelihoods,
 )
 
 LENGTHS = (1, 2, 7, 40, 250)
@@ -226,3 +227,117 @@ def test_invariants_of_the_recursion(seed, n_states, length):
     # Probabilities of discrete prefixes can only shrink as the prefix grows.
     assert np.all(np.diff(prefixes) <= 1e-12)
     assert np.all(np.isfinite(prefixes)) and prefixes[0] <= 0
+
+
+def windows_by_forward_passes(pair, history, windows):
+    """Reference: {window length: (log-likelihoods by forward passes, their gap)}, in order."""
+    scored = {}
+    for w in windows:
+        n = min(w, len(history))
+        if n > 0 and n not in scored:
+            ll = np.array([log_likelihood(p, history[len(history) - n:]) for p in pair])
+            if np.all(np.isfinite(ll)):
+                gap = abs(ll[0] - ll[1])
+            else:
+                gap = 0.0 if np.all(ll == -math.inf) else math.inf
+            scored[n] = (ll, gap)
+    return scored
+
+
+def sparse_categorical_params(rng, n_states, n_symbols, zeros):
+    """A random categorical HMM; with ``zeros``, about a third of every table is 0."""
+    def table(rows, cols):
+        t = rng.dirichlet(np.ones(cols), size=rows)
+        if zeros:
+            t = t * (rng.random((rows, cols)) > 0.33)
+            t[np.arange(rows), rng.integers(0, cols, rows)] += 0.1  # keep every row non-zero
+            t /= t.sum(axis=1, keepdims=True)
+        return t
+
+    return HmmParameters(table(1, n_states)[0], table(n_states, n_states),
+                         CategoricalEmissions(table(n_states, n_symbols)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    n_states=st.tuples(st.integers(1, 5), st.integers(1, 5)),
+    n_symbols=st.integers(1, 12),
+    length=st.integers(0, 30),
+    zeros=st.booleans(),
+    windows=st.lists(st.integers(-1, 35), min_size=1, max_size=4),
+)
+def test_backward_sweep_equals_one_forward_pass_per_window(
+    seed, n_states, n_symbols, length, zeros, windows
+):
+    rng = np.random.default_rng(seed)
+    pair = tuple(sparse_categorical_params(rng, n, n_symbols, zeros) for n in n_states)
+    X = rng.integers(0, n_symbols, size=length)
+    for params in pair:
+        suffixes = suffix_log_likelihoods(params, X)
+        assert suffixes.shape == (length,)
+        for s in range(length):
+            ref = log_likelihood(params, X[s:])
+            if ref == -math.inf:
+                assert suffixes[s] == -math.inf, s
+            else:
+                assert abs(suffixes[s] - ref) <= 1e-9 * max(abs(ref), 1.0), (s, suffixes[s], ref)
+    ll, window = decide_by_windows(pair, X, windows)
+    scored = windows_by_forward_passes(pair, X, windows)
+    if not scored:
+        assert window == 0 and np.all(ll == 0)
+        return
+    ref_ll, gap = scored[window]
+    assert np.array_equal(np.isinf(ll), np.isinf(ref_ll))
+    finite = np.isfinite(ref_ll)
+    np.testing.assert_allclose(ll[finite], ref_ll[finite], rtol=1e-9, atol=1e-12)
+    # The chosen window has the largest gap, and the first such unless rounding blurs a tie.
+    def near(a, b):
+        return a == b or abs(a - b) <= 1e-9 * (1.0 + np.sum(np.abs(ref_ll[finite])))
+
+    best = max(g for _, g in scored.values())
+    assert near(gap, best)
+    first = next(n for n, (_, g) in scored.items() if near(g, best))
+    if all(not near(g, best) for n, (_, g) in scored.items() if n != first):
+        assert window == first
+
+
+def test_decide_by_windows_breaks_ties_by_order_despite_rounding():
+    # One symbol: every window has probability 1 under both models (gap 0 each), which
+    # rounding turns into gaps of about 1e-16 that differ between windows.
+    rng = np.random.default_rng(0)
+    pair = tuple(sparse_categorical_params(rng, n, 1, False) for n in (1, 2))
+    for windows in ((1, 2, 3), (3, 1, 2), (2, 3, 1)):
+        assert decide_by_windows(pair, np.zeros(5, int), windows)[1] == windows[0]
+    # Identical models: every gap is 0 up to rounding; the first window decides.
+    rng = np.random.default_rng(4)
+    params = HmmParameters.from_hmmlearn(random_categorical_hmm(rng, 3, 6))
+    X = rng.integers(0, 6, size=12)
+    assert decide_by_windows((params, params), X, (12, 8, 10))[1] == 12
+
+
+def test_suffix_log_likelihoods_of_gaussian_and_impossible_observations():
+    rng = np.random.default_rng(3)
+    params = HmmParameters.from_hmmlearn(random_gaussian_hmm(rng, 3, 2, "full"))
+    X = rng.normal(size=(9, 2)) * 3
+    X[4] += 40.0  # far from every mean: log densities near -1e3, still finite
+    np.testing.assert_allclose(suffix_log_likelihoods(params, X),
+                               [log_likelihood(params, X[s:]) for s in range(9)], rtol=1e-12)
+    # Symbol 2 cannot be emitted: every suffix containing it is -inf, the shorter ones are not.
+    b = np.array([[0.5, 0.5, 0.0], [0.9, 0.1, 0.0]])
+    params = HmmParameters([0.5, 0.5], [[0.9, 0.1], [0.3, 0.7]], CategoricalEmissions(b))
+    out = suffix_log_likelihoods(params, [0, 2, 1, 0])
+    assert np.all(out[:2] == -math.inf)
+    np.testing.assert_allclose(out[2:], [log_likelihood(params, [1, 0]),
+                                         log_likelihood(params, [0])], rtol=1e-14)
+    # A transition that never happens: 0 -> 1 only, 1 absorbing, symbol 1 only from state 1.
+    params = HmmParameters([1.0, 0.0], [[0.0, 1.0], [0.0, 1.0]],
+                           CategoricalEmissions([[1.0, 0.0], [0.0, 1.0]]))
+    out = suffix_log_likelihoods(params, [0, 0, 1])
+    assert out[0] == -math.inf and out[1] == 0.0 and out[2] == -math.inf
+    assert suffix_log_likelihoods(params, []).shape == (0,)
+    with pytest.raises(ValueError, match=r"integers in \[0, 2\)"):
+        suffix_log_likelihoods(params, [0, 3])
+    gaussian = GaussianEmissions(np.zeros((1, 1)), np.ones((1, 1)))
+    with pytest.raises(ValueError, match="NaN"):
+        suffix_log_likelihoods(HmmParameters([1.0], [[1.0]], gaussian), [[0.0], [np.nan]])
