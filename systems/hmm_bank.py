@@ -35,6 +35,7 @@ ValueError that names the file.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -182,7 +183,7 @@ class HmmBank:
     def n_states(self) -> tuple[int, ...]:
         return tuple(m.n_states for m in self.models)
 
-    @property
+    @functools.cached_property
     def log_jacobian(self) -> np.ndarray:
         """Per-observation log Jacobian of each class's scaler (K,); zeros if none."""
         if self.scaler_scale is None:
@@ -320,6 +321,57 @@ def initial_online_state(bank: HmmBank, history_length: int = 0) -> OnlineState:
     )
 
 
+@dataclasses.dataclass(frozen=True)
+class _Stacked:
+    """A bank whose classes share N and diagonal covariances, stacked along K for one
+    vectorised forward step (the shipped banks are like this)."""
+
+    scaler_mean: np.ndarray  # (K, D)
+    scaler_scale: np.ndarray  # (K, D)
+    means: np.ndarray  # (K, N, D)
+    std: np.ndarray  # (K, N, D)
+    log_norm: np.ndarray  # (K, N)
+    log_start: np.ndarray  # (K, N)
+    transmat: np.ndarray  # (K, N, N)
+    log_jacobian: np.ndarray  # (K,)
+
+
+@functools.lru_cache(maxsize=32)
+def _stacked(bank: HmmBank) -> _Stacked | None:
+    models = bank.scoring_models
+    if len({m.n_states for m in models}) != 1 or models[0].emissions.layout != "diag":
+        return None
+    return _Stacked(
+        bank.scaler_mean, bank.scaler_scale,
+        np.stack([m.emissions.means for m in models]),
+        np.stack([m.emissions._factor for m in models]),
+        np.stack([m.emissions._log_norm for m in models]),
+        np.stack([m._log_startprob for m in models]),
+        np.stack([m.transmat for m in models]),
+        bank.log_jacobian)
+
+
+def _stacked_step(st: _Stacked, feats: np.ndarray, alphas: np.ndarray | None):
+    """:func:`forward_step` of every class at once: ``(alphas (K, N), log_c (K,))``, or
+    None when some class finds the observation impossible (the caller then takes the
+    per-class path, which defines that case)."""
+    x = (feats - st.scaler_mean) / st.scaler_scale
+    white = (x[:, None, :] - st.means) / st.std
+    log_b = st.log_norm - 0.5 * np.einsum("knd,knd->kn", white, white)
+    if alphas is None:
+        log_pred = st.log_start
+    else:
+        with np.errstate(divide="ignore"):
+            log_pred = np.log(np.einsum("kn,knm->km", alphas, st.transmat))
+    s = log_pred + log_b
+    peak = s.max(axis=1, keepdims=True)
+    if not np.all(np.isfinite(peak)):
+        return None
+    w = np.exp(s - peak)
+    c = w.sum(axis=1)
+    return w / c[:, None], peak[:, 0] + np.log(c)
+
+
 def prosthesis_step(bank: HmmBank, items, state: OnlineState, z) -> OnlineState:
     """One tracker sample for a Gaussian bank: O(Σ_κ N_κ²) whatever the reach length.
 
@@ -332,6 +384,15 @@ def prosthesis_step(bank: HmmBank, items, state: OnlineState, z) -> OnlineState:
     )
     if feats is None:
         return state
+    st = _stacked(bank)
+    if st is not None:
+        k, n = st.log_start.shape
+        prev = None if state.count == 0 else state.alphas.reshape(k, n)
+        stepped = _stacked_step(st, feats, prev)
+        if stepped is not None:
+            alphas, log_c = stepped
+            return OnlineState(features, alphas.ravel(), state.log_likelihoods + log_c
+                               + st.log_jacobian, state.count + 1, state.history)
     offsets = alpha_offsets(bank)
     alphas = state.alphas.copy()
     ll = state.log_likelihoods.copy()

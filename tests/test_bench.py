@@ -1,0 +1,43 @@
+"""The benchmark's plumbing (its timings are never asserted)."""
+
+import json
+
+import pytest
+
+from intentsim.diagrams import bench
+
+REQUIRED = {"pf_step_ms", "pf_us_per_particle_iteration", "hmm_online_speedup",
+            "rtf_prosthesis", "rtf_teleop", "rtf_teleop_recording", "eval160_wall_s"}
+
+
+def fake_results():
+    return {
+        "pf_step_ms": 0.4, "pf_frame_headroom": 83.0,
+        "pf_us_per_particle_iteration": {"1000": 0.2, "10000": 0.15, "100000": 0.15},
+        "hmm_online": {n: {"online_step_us": 30.0, "rescore_prefix_ms": 1.0 * int(n) / 100,
+                           "speedup": 33.0 * int(n) / 100} for n in ("100", "1000", "10000")},
+        "hmm_online_speedup": {"100": 33.0, "1000": 330.0, "10000": 3300.0},
+        "rtf_prosthesis": 20.0, "rtf_prosthesis_recording": 5.0, "rtf_teleop": 36.0,
+        "rtf_teleop_recording": 30.0, "eval160_wall_s": {"1": 20.0, "2": 11.0},
+    }
+
+
+def test_median_time_counts_calls():
+    calls = []
+    seconds = bench.median_time(lambda: calls.append(1), repeats=5, warmup=2)
+    assert len(calls) == 7 and seconds >= 0
+
+
+def test_table_has_every_case():
+    text = bench.format_results(fake_results())
+    for needle in ("PF step", "M=100,000", "length 10,000", "teleop diagram", "160 reaches"):
+        assert needle in text
+    assert REQUIRED <= set(fake_results())
+    json.dumps(fake_results(), default=bench._jsonable)
+
+
+@pytest.mark.slow
+def test_full_quick_bench_writes_the_contract_keys(tmp_path):
+    results = bench.run_all(quick=True, progress=lambda _: None)
+    assert REQUIRED <= set(results)
+    assert set(results["hmm_online_speedup"]) == {"100", "1000", "10000"}
