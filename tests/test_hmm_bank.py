@@ -88,8 +88,10 @@ def test_prefix_log_likelihoods_are_hmmlearn_scores_plus_jacobian(layout):
     np.testing.assert_allclose(bank.log_jacobian, -np.log(bank.scaler_scale).sum(axis=1))
 
 
-def test_streaming_steps_equal_prefix_log_likelihoods_and_skip_nan():
-    bank = gaussian_bank(feature_set=2)
+@pytest.mark.parametrize("layout", ["diag", "full"])  # stacked fast path, per-class path
+def test_streaming_steps_equal_prefix_log_likelihoods_and_skip_nan(layout):
+    bank = gaussian_bank(feature_set=2, layout=layout)
+    assert (hb._stacked(bank) is None) == (layout == "full")
     rng = np.random.default_rng(4)
     z = ITEMS[0] + np.cumsum(rng.normal(scale=0.01, size=(25, 3)), axis=0)
     z[[3, 11]] = np.nan
