@@ -52,9 +52,10 @@ class HmmClassifier(LeafSystem):
     ``log p(O^[κ]_1..O^[κ]_t | λ_κ)`` in unscaled feature units (the bank adds
     its scalers' log Jacobian); ``item_probabilities`` is their softmax
     (uniform before the first sample); ``predicted_item`` is their argmax
-    (ties: lowest index), or −1 while at most ``undecided_steps`` valid
-    samples have been processed (always −1 before the first; pass 25 to
-    match the particle filter's T+Q); ``time_to_arrive`` is always −1 (an
+    (ties: lowest index), or −1 during the first ``undecided_steps`` sampling
+    steps, valid or not (pass 25 to match the particle filter's T+Q: both then
+    decide from the same frame on, whatever the dropouts), and always −1 before
+    the first valid sample; ``time_to_arrive`` is always −1 (an
     HMM does not estimate it).
 
     **Teleoperation mode** (``"categorical"`` bank with 2 classes, class 0 =
@@ -118,7 +119,7 @@ class HmmClassifier(LeafSystem):
                 (default: the item positions stored in the bank).
             period: update / polling period in seconds (default 1/30 s or 1 ms).
             offset: time of the first update (s).
-            undecided_steps: prosthesis: valid samples before the first decision (0).
+            undecided_steps: prosthesis: sampling steps before the first decision (0).
             windows: teleoperation: window lengths (default (8, 10, 12)).
             min_symbols: teleoperation: symbols before the first decision
                 (default ``min(windows)``).
@@ -171,8 +172,10 @@ class HmmClassifier(LeafSystem):
         self._alphas_index = self.DeclareDiscreteState(max(state.alphas.size, 1))
         self._ll_index = self.DeclareDiscreteState(k)
         self._count_index = self.DeclareDiscreteState(1)
+        self._steps_index = self.DeclareDiscreteState(1)  # every sampling step, valid or not
         ll_ticket = {self.discrete_state_ticket(self._ll_index)}
-        decided_ticket = ll_ticket | {self.discrete_state_ticket(self._count_index)}
+        decided_ticket = ll_ticket | {self.discrete_state_ticket(self._count_index),
+                                      self.discrete_state_ticket(self._steps_index)}
         self.DeclareVectorOutputPort(
             "item_probabilities", k, self._calc_probabilities, prerequisites_of_calc=ll_ticket
         )
@@ -258,7 +261,8 @@ class HmmClassifier(LeafSystem):
 
     def _calc_prediction(self, context, output) -> None:
         # Prosthesis only (teleop outputs are state outputs set by _process_symbol).
-        decided = self.observation_count(context) > self._undecided_steps  # never before the 1st
+        steps = context.get_discrete_state(self._steps_index).GetAtIndex(0)
+        decided = steps > self._undecided_steps and self.observation_count(context) > 0
         output.SetAtIndex(0, float(np.argmax(self._log_likelihoods(context))) if decided else -1.0)
 
     def _calc_time_to_arrive(self, context, output) -> None:
@@ -267,11 +271,13 @@ class HmmClassifier(LeafSystem):
     # ------------------------------------------------------------ update
 
     def _update_prosthesis(self, context, discrete_state):
+        steps = context.get_discrete_state(self._steps_index).GetAtIndex(0)
+        discrete_state.get_mutable_vector(self._steps_index).SetAtIndex(0, steps + 1)
         if self._valid.HasValue(context) and not self._valid.Eval(context)[0] > 0.5:
-            return EventStatus.DidNothing()
+            return EventStatus.Succeeded()  # the sample is skipped; only the step counts
         z = self._measurement.Eval(context)
         if not np.all(np.isfinite(z)):
-            return EventStatus.DidNothing()
+            return EventStatus.Succeeded()
         state = hb.OnlineState(
             features=context.get_discrete_state(self._features_index).value().copy(),
             alphas=context.get_discrete_state(self._alphas_index).value().copy(),

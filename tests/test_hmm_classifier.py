@@ -109,6 +109,25 @@ def test_prosthesis_undecided_steps_and_simulator_period():
     assert outputs(system, context)["predicted_item"][0] == np.argmax(prefixes[:, -1])
 
 
+def test_prosthesis_undecided_steps_count_frames_not_valid_samples():
+    # Like the particle filter, the decision starts at frame 26 whatever the dropouts.
+    system = HmmClassifier(gaussian_bank(), undecided_steps=25)
+    context = system.CreateDefaultContext()
+    system.get_input_port(0).FixValue(context, ITEMS[2])
+    for k in range(26):
+        system.get_input_port(1).FixValue(context, [0.0 if k % 5 == 0 else 1.0])
+        step(system, context)
+        decided = outputs(system, context)["predicted_item"][0] >= 0
+        assert decided == (k >= 25)
+    assert system.observation_count(context) == 20
+    lost = system.CreateDefaultContext()  # never a valid sample: never a decision
+    system.get_input_port(0).FixValue(lost, ITEMS[2])
+    system.get_input_port(1).FixValue(lost, [0.0])
+    for _ in range(30):
+        step(system, lost)
+    assert outputs(system, lost)["predicted_item"][0] == -1
+
+
 def test_prosthesis_uses_the_scene_items_and_checks_their_count():
     bank = gaussian_bank()
     moved = scene(3)
