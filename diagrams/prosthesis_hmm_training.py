@@ -12,7 +12,17 @@ Training one bank (:func:`train_bank`), as section 2.4 prescribes:
   (the moving average is feature set 2, not a prefilter);
 - every feature standardised with the mean and standard deviation of class
   κ's training features ("for each class"; test data never enters it). A
-  feature with zero spread keeps scale 1;
+  feature with zero spread keeps scale 1. The bank adds the scaler's log
+  Jacobian, so every class's log-likelihood is an exact density of the
+  *unscaled* features (checked in the tests against an hmmlearn model with
+  unscaled means and covariances) and eq. 23 compares like with like.
+  ``TrainingOptions.scaler`` offers two other readings for experiments:
+  ``"relative"`` (class κ's scaler from the κ-relative features of *all*
+  training reaches: for O(3) every class then has the same spread) and
+  ``"pooled"`` (one scaler for all classes, from every reach's features
+  w.r.t. its own item). Neither changes held-out accuracy beyond the spread
+  of restarts (see "Accuracy diagnosis" below), so the default stays the
+  paper's literal reading;
 - ergodic topology; ``π`` and the rows of ``A`` drawn from a flat Dirichlet
   (uniformly random stochastic vectors); means from k-means with k = N_M
   (scikit-learn's KMeans inside hmmlearn's ``init_params="m"``);
@@ -48,6 +58,28 @@ and stamped with a fingerprint of the dataset and settings; cells of another
 fingerprint are refused, not mixed in. Seeds are a function of (seed, feature
 set, N_M, fold) only, so a resumed grid equals an uninterrupted one. Each fit
 runs with one BLAS/OpenMP thread (parallelism is over cells).
+
+Accuracy diagnosis (default dataset, ``intentsim evaluate prosthesis --estimator
+hmm``'s folds and training seeds, N_M 4, N_B 15; held-out accuracy 100/75/50 %):
+O(4) 0.727/0.730/0.790 (equal to the diagram's since the classifier's undecided
+frames count sampling frames), O(3) 0.710/0.713/0.844 with the class scaler,
+0.721/0.723/0.849 "relative", 0.715/0.718/0.850 "pooled". With other training
+seeds (+100) O(4) gives 0.718, O(3) 0.706 (class) and 0.716 (relative) on the
+100 % basis, so ~0.01 is the spread of restarts. ε (``min_covar``) 1e-3..1e-1
+and ``n_iter`` 100 -> 500 with ``tol`` 1e-2 -> 1e-4 move it by <= 0.004; N_M 2,
+6, 8 are worse than 4. O(3) errs on 42-69 % of the counted frames between 10 %
+and 40 % of a reach and on 1 % after 80 %; O(4) errs less early (38-58 %) but
+9-13 % at the end, having no item position in its features. The early errors
+come from the data, not from the scaling (the log Jacobian makes the classes'
+densities exact): at rest the palm is where it is whatever the target (x s.d.
+4.3 cm across reaches, more than the 0.5-3 cm of mean lateral displacement at
+40 % of a reach), every class's start state (π ≈ 1 on it) models that same rest
+cloud, and the class whose estimate of it happens to be tightest wins while the
+hand has not moved sideways. In fold 1 that is the inner item 2 (rest-state x
+s.d. 3.9 cm vs 4.0-4.5 cm for the others, a sampling difference between 32
+training reaches per class): on the first 40 % of reaches to items 3 and 4 its
+model scores 0.2-0.35 nats per frame above the right one; over all folds item 2
+takes 42 % of O(3)'s counted predictions in the first 40 % of reaches.
 
 Cost (measured on this 2-core machine, default dataset of 160 reaches): one
 restart of one fold's bank (4 classes) takes about 1 s at N_M = 4, 3 s at 8,
@@ -87,6 +119,8 @@ HELP = "train the prosthesis HMM bank: feature-set x N_M grid, 5-fold CV, best m
 
 #: Frames before the particle filter's first decision (T + Q), excluded from every basis.
 UNDECIDED_STEPS = 25
+#: Scaler choices of :class:`TrainingOptions` (module docstring).
+SCALERS = ("class", "pooled", "relative")
 #: Version of the checkpoint cell files (part of every cell's fingerprint).
 CHECKPOINT_VERSION = 1
 
@@ -97,7 +131,8 @@ class TrainingOptions:
 
     ``min_covar`` is ε of eq. 24 (on standardised features); ``n_iter`` and
     ``tol`` bound EM (tol on the gain of the total log-likelihood per
-    iteration); ``covariance_type`` ``"diag"`` is eq. 24's diagonal form.
+    iteration); ``covariance_type`` ``"diag"`` is eq. 24's diagonal form;
+    ``scaler`` one of :data:`SCALERS` (module docstring; ``"class"`` is the paper's).
     """
 
     n_iter: int = 100
@@ -105,6 +140,11 @@ class TrainingOptions:
     min_covar: float = 1e-3
     covariance_type: str = "diag"
     window: int = DEFAULT_WINDOW
+    scaler: str = "class"
+
+    def __post_init__(self):
+        if self.scaler not in SCALERS:
+            raise ValueError(f"scaler must be one of {SCALERS}, got {self.scaler!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -220,18 +260,29 @@ def train_bank(reaches_t, reaches_z, labels, scene, feature_set: int, n_states,
     for r, (t, z) in enumerate(zip(reaches_t, reaches_z, strict=True)):
         if len(t) != len(z):
             raise ValueError(f"reach {r}: {len(t)} times but {len(z)} positions")
+    if labels.size and (labels.min() < 0 or labels.max() >= k):
+        raise ValueError(f"labels must be item indices 0..{k - 1}, got {np.unique(labels)}")
     items = np.asarray(scene.item_positions, dtype=float)
+    # (K, T_r, D) per reach: every reach's features w.r.t. every item.
+    all_feats = [batch_features(z, items, feature_set, options.window) for z in reaches_z]
+    pooled = (np.concatenate([f[labels[r]] for r, f in enumerate(all_feats)])
+              if options.scaler == "pooled" else None)
     models, means, scales, report = [], [], [], []
     for c in range(k):
         members = np.flatnonzero(labels == c)
         if members.size == 0:
             raise ValueError(f"no training reach for item {scene.item_names[c]!r} (label {c})")
-        seqs = [batch_features(reaches_z[r], items[c:c + 1], feature_set, options.window)[0]
-                for r in members]
+        seqs = [all_feats[r][c] for r in members]
         seqs = [s for s in seqs if len(s)]
         X = np.concatenate(seqs)
-        mean = X.mean(axis=0)
-        scale = X.std(axis=0)
+        if options.scaler == "class":
+            basis = X
+        elif options.scaler == "relative":
+            basis = np.concatenate([f[c] for f in all_feats])
+        else:
+            basis = pooled
+        mean = basis.mean(axis=0)
+        scale = basis.std(axis=0)
         scale[~(scale > 1e-12)] = 1.0
         model, score, failed = fit_class_hmm(
             [(s - mean) / scale for s in seqs], per_class[c], n_restarts, _seed(seed, c), options
@@ -340,9 +391,11 @@ def cross_validate(data: ReachData, feature_set: int, n_states: int, n_restarts:
 
 
 def _fingerprint(data: ReachData, seed, n_folds, options, skip) -> str:
+    opts = dataclasses.asdict(options)
+    if opts["scaler"] == "class":  # cells written before the option existed used it
+        del opts["scaler"]
     key = {"dataset": data.fingerprint, "seed": int(seed), "n_folds": int(n_folds),
-           "options": dataclasses.asdict(options), "skip": int(skip),
-           "version": CHECKPOINT_VERSION}
+           "options": opts, "skip": int(skip), "version": CHECKPOINT_VERSION}
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
 
 

@@ -9,7 +9,7 @@ from intentsim.diagrams import cli
 from intentsim.diagrams import prosthesis_hmm_training as tr
 from intentsim.diagrams.prosthesis_dataset import validate
 from intentsim.models import read_text
-from intentsim.systems.hmm_bank import load_bank
+from intentsim.systems.hmm_bank import load_bank, prefix_log_likelihoods
 from intentsim.systems.hmm_features import batch_features
 from intentsim.systems.scene import scene_from_yaml
 
@@ -64,6 +64,48 @@ def test_train_bank_structure_and_scalers(bank, data, scene):
         np.testing.assert_allclose(bank.scaler_mean[k], feats.mean(axis=0))
         np.testing.assert_allclose(bank.scaler_scale[k], feats.std(axis=0))
     assert all(c["failed_restarts"] == 0 for c in bank.training["classes"])
+
+
+def test_class_log_likelihoods_are_densities_of_the_unscaled_features(bank, data, scene):
+    # Per-class scalers + log Jacobian must equal each model rewritten in unscaled units,
+    # so eq. 23 compares densities of the same variables across classes.
+    reach = data.z[7]
+    prefixes = prefix_log_likelihoods(bank, reach)
+    feats = batch_features(reach, scene.item_positions, 3)
+    assert not np.allclose(bank.scaler_scale[0], bank.scaler_scale[1])
+    for k in range(scene.num_items):
+        model = bank.to_hmmlearn(k)
+        model.means_ = model.means_ * bank.scaler_scale[k] + bank.scaler_mean[k]
+        variances = np.diagonal(model.covars_, axis1=1, axis2=2)
+        model.covars_ = variances * bank.scaler_scale[k] ** 2
+        for n in (1, 10, feats.shape[1]):
+            assert prefixes[k, n - 1] == pytest.approx(model.score(feats[k][:n]), rel=1e-9)
+
+
+@pytest.mark.parametrize("scaler", ["relative", "pooled"])
+def test_alternative_scalers(data, scene, scaler):
+    options = tr.TrainingOptions(n_iter=2, scaler=scaler)
+    bank = tr.train_bank(data.t, data.z, data.labels, scene, 3, 1, 1, seed=1, options=options)
+    feats = [batch_features(z, scene.item_positions, 3) for z in data.z]
+    for k in range(scene.num_items):
+        if scaler == "relative":  # every training reach, w.r.t. item k
+            basis = np.concatenate([f[k] for f in feats])
+        else:  # every reach w.r.t. its own item, the same for all classes
+            basis = np.concatenate([f[label] for f, label in zip(feats, data.labels,
+                                                                   strict=True)])
+        np.testing.assert_allclose(bank.scaler_mean[k], basis.mean(axis=0))
+        np.testing.assert_allclose(bank.scaler_scale[k], basis.std(axis=0))
+    # Relative positions differ by a constant per item, so their spread is shared.
+    np.testing.assert_allclose(bank.scaler_scale, np.tile(bank.scaler_scale[0], (4, 1)))
+    assert bank.training["options"]["scaler"] == scaler
+
+
+def test_scaler_option_and_fingerprint(data):
+    with pytest.raises(ValueError, match="scaler must be one of"):
+        tr.TrainingOptions(scaler="global")
+    default = tr._fingerprint(data, 0, 5, tr.TrainingOptions(), 25)
+    assert tr._fingerprint(data, 0, 5, tr.TrainingOptions(scaler="class"), 25) == default
+    assert tr._fingerprint(data, 0, 5, tr.TrainingOptions(scaler="pooled"), 25) != default
 
 
 def test_training_is_deterministic_in_the_seed(bank, data, scene):
@@ -137,6 +179,9 @@ def test_train_bank_errors(data, scene):
         tr.train_bank(data.t, data.z, data.labels, scene, 1, 1, 0, options=FAST)
     with pytest.raises(ValueError, match="feature_set"):
         tr.train_bank(data.t, data.z, data.labels, scene, 7, 1, 1, options=FAST)
+    with pytest.raises(ValueError, match="labels must be item indices"):
+        tr.train_bank(data.t, data.z, np.where(data.labels == 3, 4, data.labels), scene, 1, 1,
+                      1, options=FAST)
     with pytest.raises(ValueError, match="cannot support"):
         tr.fit_class_hmm([np.zeros((3, 3))], 5, 1, seed=0)
 
