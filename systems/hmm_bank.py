@@ -357,12 +357,12 @@ def _stacked_step(st: _Stacked, feats: np.ndarray, alphas: np.ndarray | None):
     per-class path, which defines that case)."""
     x = (feats - st.scaler_mean) / st.scaler_scale
     white = (x[:, None, :] - st.means) / st.std
-    log_b = st.log_norm - 0.5 * np.einsum("knd,knd->kn", white, white)
+    log_b = st.log_norm - 0.5 * (white * white).sum(axis=2)
     if alphas is None:
         log_pred = st.log_start
     else:
         with np.errstate(divide="ignore"):
-            log_pred = np.log(np.einsum("kn,knm->km", alphas, st.transmat))
+            log_pred = np.log(np.matmul(alphas[:, None, :], st.transmat)[:, 0, :])
     s = log_pred + log_b
     peak = s.max(axis=1, keepdims=True)
     if not np.all(np.isfinite(peak)):

@@ -186,8 +186,16 @@ def stream_step(
     ring = new[_RING:].reshape(window, 3)
     ring[n % window] = z
     filled = min(n + 1, window)
-    z_avg = ring[:filled].mean(axis=0)
-    feats = _assemble(
-        feature_set, z[None], z_avg[None], new[_Z0], dz[None], items
-    )
-    return new, feats[:, 0, :]
+    return new, _assemble_one(feature_set, z, ring, filled, new[_Z0], dz, items)
+
+
+def _assemble_one(feature_set, z, ring, filled, z0, dz, items) -> np.ndarray:
+    """:func:`_assemble` for one sample, (K, D): the online hot path, so no broadcasting."""
+    if feature_set == 1:
+        return z - items
+    if feature_set == 2:
+        return ring[:filled].mean(axis=0) - items
+    out = np.empty((items.shape[0], 6))
+    out[:, :3] = z - items if feature_set == 3 else z - z0
+    out[:, 3:] = dz
+    return out
