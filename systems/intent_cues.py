@@ -78,7 +78,6 @@ silent, argued in each class):
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Mapping
 
@@ -393,28 +392,13 @@ def _parabola_crossing(coef, position, velocity):
     return True, best
 
 
-@functools.lru_cache(maxsize=64)
-def _regions(scene: Scene) -> tuple:
-    """Item centres in the Γ frame as tuples, and the squared region radius."""
-    return tuple(map(tuple, scene.items_in_plane_frame.tolist())), scene.region_radius**2
-
-
 def region_index(scene: Scene, point) -> int:
     """Index k of the region R_k holding the Γ-frame ``point``, else -1 (eq. 17).
 
     R_k is the sphere of ``scene.region_radius`` around item k's centre; the
     scene guarantees the spheres are disjoint, so at most one holds the point.
     """
-    if point is None:
-        return -1
-    px, py, pz = (float(v) for v in point)
-    if not (math.isfinite(px) and math.isfinite(py) and math.isfinite(pz)):
-        return -1
-    centres, radius2 = _regions(scene)
-    for k, (cx, cy, cz) in enumerate(centres):
-        if (px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2 <= radius2:
-            return k
-    return -1
+    return -1 if point is None else scene.region_of_plane_point(point)
 
 
 def mixture_weights(decay: float, count: int) -> np.ndarray:

@@ -21,6 +21,7 @@ through the item nearest the user, so every item is on or behind Γ.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -73,10 +74,26 @@ class Scene:
         return self.items_in_plane_frame[:, :2]
 
     def region_of(self, point: np.ndarray) -> int:
-        """Index k of the region R_k (sphere around item k) holding ``point``, else -1."""
-        d = np.linalg.norm(self.item_positions - np.asarray(point, dtype=float), axis=1)
-        k = int(np.argmin(d))
-        return k if d[k] <= self.region_radius else -1
+        """Index k of the region R_k (sphere around item k) holding the scene-frame
+        ``point``, else -1."""
+        return self.region_of_plane_point(self.to_plane(point))
+
+    @functools.cached_property
+    def _plane_centres(self) -> tuple[tuple[float, float, float], ...]:
+        return tuple(map(tuple, self.items_in_plane_frame.tolist()))
+
+    def region_of_plane_point(self, point) -> int:
+        """:meth:`region_of` for a Γ-frame point (distances do not change between the
+        frames). Plain floats: the particle filter asks once per step. A non-finite
+        point is in no region."""
+        px, py, pz = (float(v) for v in point)
+        if not (math.isfinite(px) and math.isfinite(py) and math.isfinite(pz)):
+            return -1
+        r2 = self.region_radius**2
+        for k, (cx, cy, cz) in enumerate(self._plane_centres):
+            if (px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2 <= r2:
+                return k  # regions are disjoint (make_scene checks): at most one holds it
+        return -1
 
     def to_yaml(self) -> str:
         """The scene as YAML text (the same contract it is read from)."""
