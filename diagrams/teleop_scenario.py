@@ -150,10 +150,7 @@ def load_teleop_scenario(path: str | Path | None = None,
     if path is None and text is None:
         scenario = TeleopScenario()
     else:
-        try:
-            scenario = load_scenario(TeleopScenario, path=path, text=text)
-        except AssertionError as e:  # pydrake's loader asserts on a scalar given for a mapping
-            raise ScenarioError(f"{source}: wrong type: a mapping was expected, got {e}") from None
+        scenario = load_scenario(TeleopScenario, path=path, text=text)
     try:
         scenario.validate()
     except (ValueError, TypeError) as e:
