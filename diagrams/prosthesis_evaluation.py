@@ -28,6 +28,7 @@ import numpy as np
 
 from intentsim.diagrams import prosthesis_metrics as metrics
 from intentsim.diagrams import prosthesis_scenario as ps
+from intentsim.diagrams.figures import save_figure
 from intentsim.diagrams.prosthesis import build_prosthesis_diagram, simulate_prosthesis
 from intentsim.diagrams.prosthesis_dataset import (
     ReachDataset,
@@ -184,11 +185,7 @@ def write_figures(directory: Path, table: dict, runs: list[dict], dataset: Reach
         axes[2].set_xlabel("time (s)")
         axes[2].set_ylabel("time to arrive (s)")
         axes[2].legend(fontsize=8)
-        fig.tight_layout()
-        path = directory / f"{estimator}_sample_reach.png"
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        written.append(path)
+        written.append(save_figure(fig, directory / f"{estimator}_sample_reach.png"))
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
     for ax, (basis, confusion) in zip(axes, table["confusion"].items(), strict=True):
         c = np.array(confusion)
@@ -204,11 +201,7 @@ def write_figures(directory: Path, table: dict, runs: list[dict], dataset: Reach
         ax.set_xlabel("predicted")
         ax.set_ylabel("intended")
     fig.suptitle(f"{estimator.upper()} confusion matrices")
-    fig.tight_layout()
-    path = directory / f"{estimator}_confusion.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    written.append(path)
+    written.append(save_figure(fig, directory / f"{estimator}_confusion.png"))
     return written
 
 

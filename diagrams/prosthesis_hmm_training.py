@@ -106,6 +106,7 @@ from pathlib import Path
 import numpy as np
 
 from intentsim.diagrams import prosthesis_metrics as metrics
+from intentsim.diagrams.figures import save_figure
 from intentsim.systems.hmm_bank import HmmBank, default_file_mode, prefix_log_likelihoods
 from intentsim.systems.hmm_features import (
     DEFAULT_WINDOW,
@@ -532,11 +533,7 @@ def plot_grid(cells: list[dict], directory: Path, selected: dict | None = None) 
         ax.set_ylim(0, max(0.8, ax.get_ylim()[1]))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
-        fig.tight_layout()
-        path = directory / f"hmm_grid_O{fs}.png"
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        written.append(path)
+        written.append(save_figure(fig, directory / f"hmm_grid_O{fs}.png"))
     return written
 
 

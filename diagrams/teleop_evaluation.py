@@ -47,6 +47,7 @@ import numpy as np
 
 from intentsim.diagrams import teleop_scenario as ts
 from intentsim.diagrams import teleop_training as tt
+from intentsim.diagrams.figures import save_figure
 from intentsim.diagrams.teleop import TeleopRun, phase_segments, simulate_teleop
 from intentsim.systems.operator_planning import PHASE_NAMES
 from intentsim.systems.symbolize import TABLE_I_HYSTERESIS, hysteresis_from_noise
@@ -293,12 +294,7 @@ def write_figures(directory: Path, results: dict) -> list[str]:
 
 
 def _save(fig, path: Path) -> str:
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return str(save_figure(fig, path, dpi=110))
 
 
 # ---------------------------------------------------------------- CLI
