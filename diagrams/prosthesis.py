@@ -15,7 +15,8 @@ With ``controller: !GraspController`` (issue 15) the loop closes: estimator ->
 :class:`~intentsim.systems.prosthesis.grasp_controller.GraspController` ->
 :class:`~intentsim.systems.prosthesis.prosthetic_hand.ProstheticHand`, in that order
 within each camera frame (:data:`CONTROLLER_OFFSET`, :data:`HAND_OFFSET`); the
-controller's fallback reads the palm position the estimator reads. Extra exported
+controller reads the tracker's palm and its validity (not the prefiltered signal:
+the prefilter's lag and smoothing bend the reach profile its timing fits). Extra exported
 ports ``grip_command``, ``aperture_command``, ``closing_item``, ``grip`` and
 ``aperture``; ``grip``, ``aperture`` and ``closing_item`` are logged (one row per
 frame, as every signal: row k holds the hand at t_k, see
@@ -272,7 +273,7 @@ def build_prosthesis_diagram(scenario: ps.ProsthesisScenario, *, scene: Scene | 
     controller = hand = None
     if isinstance(scenario.controller, ps.GraspController):
         controller, hand = _add_grasp_loop(builder, scenario.controller, scene, period,
-                                           estimator, filtered, log,
+                                           estimator, (measured, valid), log,
                                            oracle=isinstance(scenario.estimator, ps.Oracle))
 
     if meshcat is not None:
@@ -286,7 +287,8 @@ def build_prosthesis_diagram(scenario: ps.ProsthesisScenario, *, scene: Scene | 
 
 def _add_grasp_loop(builder, config: ps.GraspController, scene: Scene, period: float,
                     estimator, palm, log, oracle: bool = False):
-    """Estimator -> GraspController -> ProstheticHand; exports and logs the hand. With
+    """Estimator -> GraspController -> ProstheticHand; exports and logs the hand.
+    ``palm``: the (position, validity) output ports the controller reads. With
     the ``oracle`` estimator the controller has ``timing: estimate`` and no margin
     (``GraspControllerParams.timed_by_estimate``): the oracle stays the upper bound."""
     params = GraspControllerParams(**{f.name: getattr(config, f.name)
@@ -299,7 +301,8 @@ def _add_grasp_loop(builder, config: ps.GraspController, scene: Scene, period: f
                                                          offset=HAND_OFFSET))
     for name in ("item_probabilities", "predicted_item", "time_to_arrive"):
         builder.Connect(estimator.GetOutputPort(name), controller.GetInputPort(name))
-    builder.Connect(palm, controller.GetInputPort("palm_position"))
+    builder.Connect(palm[0], controller.GetInputPort("palm_position"))
+    builder.Connect(palm[1], controller.GetInputPort("palm_valid"))
     for name in ("grip_command", "aperture_command"):
         builder.Connect(controller.GetOutputPort(name), hand.GetInputPort(name))
         builder.ExportOutput(controller.GetOutputPort(name), name)

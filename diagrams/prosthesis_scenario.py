@@ -163,9 +163,10 @@ class GraspController(GraspControllerParams):
     GraspController`), with the hand it drives (``hand``: HandParams, defaults from the
     i-Limb Quantum's published closing time). Needs an estimator. ``timing`` chooses
     what times the closure: ``estimate`` (the estimator's time to arrive),
-    ``kinematic`` (the default: Lee's tau of the palm, ``tau_window``, ``tau_gain``,
-    ``contact_distance``) or ``fused`` (the later of the two); any other value is an
-    error naming ``controller.timing``. With ``estimator: !Oracle`` the builder uses
+    ``kinematic`` (Lee's tau of the palm, ``tau_window``, ``tau_gain``,
+    ``contact_distance``), ``fused`` (the later of the two) or ``minimum_jerk`` (a
+    minimum-jerk reach fitted to the palm over ``fit_window`` frames); any other
+    value is an error naming ``controller.timing``. With ``estimator: !Oracle`` the builder uses
     ``timing: estimate`` and no margin whatever is written here (the oracle is the
     reference: the true time to arrive)."""
 

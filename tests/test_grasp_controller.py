@@ -82,3 +82,21 @@ def test_kinematic_timing_closes_on_the_palm_stream_and_matches_the_core():
     assert outputs(controller, context) == [2.0, 0.01, 1.0]
     gap = 0.5 - 0.3 * closed_at / 30
     assert gap / 0.3 <= controller.plan.leads[1] < (gap + 0.01) / 0.3
+
+
+def test_an_invalid_frame_is_a_nan_palm_and_the_fit_window_is_the_state():
+    params = GraspControllerParams(timing="minimum_jerk", fit_window=12)
+    controller = GraspController(SCENE, params)
+    context = controller.CreateDefaultContext()
+    assert context.get_discrete_state(0).size() == 2 + 3 * 12 + 1
+    controller.GetInputPort("item_probabilities").FixValue(context, [0.05, 0.95])
+    controller.GetInputPort("predicted_item").FixValue(context, [1])
+    controller.GetInputPort("time_to_arrive").FixValue(context, [-1.0])
+    controller.GetInputPort("palm_position").FixValue(context, [0.1, 0.0, 0.3])
+    for valid in (1.0, 0.0, 1.0):
+        controller.GetInputPort("palm_valid").FixValue(context, [valid])
+        forced(controller, context)
+    palms = np.array(controller.controller_state(context).palms)
+    assert palms.shape == (3, 3)
+    assert np.all(np.isnan(palms[1])) and np.all(np.isfinite(palms[[0, 2]]))
+    assert outputs(controller, context) == [2.0, 0.1, -1.0]  # a hand at rest: no fit

@@ -71,7 +71,9 @@ def test_approach_gate_waits_for_the_palm():
     assert run([([0, 1], 1, 0.1, FAR)], gated) == [(2.0, 0.1)]  # due, but 0.3 m away
     near = [0.1, 0.0, -0.1 + 0.09]
     assert run([([0, 1], 1, 0.1, near)], gated) == [(2.0, 0.01)]
-    assert run([([0, 1], 1, 0.1, [np.nan] * 3)], PARAMS) == [(2.0, 0.1)]  # fails closed
+    assert run([([0, 1], 1, 0.1, [np.nan] * 3)], gated) == [(2.0, 0.1)]  # fails closed
+    # without a gate the timed closure needs no palm (a dropout does not delay it)
+    assert run([([0, 1], 1, 0.1, [np.nan] * 3)], PARAMS) == [(2.0, 0.01)]
 
 
 def test_nan_time_never_closes_and_fallback_closes_by_distance():
@@ -213,3 +215,75 @@ def test_kinematic_backstop_closes_a_hand_at_rest_by_the_object():
     assert run([([0.1, 0.9], 1, 5.0, p) for p in at_rest], KINEMATIC)[-1] == (2.0, 0.01)
     far = [CARD + [0.0, 0.0, 0.2]] * 5
     assert run([([0.1, 0.9], 1, 5.0, p) for p in far], KINEMATIC)[-1] == (2.0, 0.1)
+
+
+# -- the minimum-jerk timing ------------------------------------------------------
+
+def test_minimum_jerk_profile_hand_values():
+    s = core.minimum_jerk_profile(np.array([0.0, 0.25, 0.5, 1.0]))
+    # 0.25^3 (10 - 3.75 + 0.375) = 0.015625 * 6.625
+    np.testing.assert_allclose(s, [0.0, 0.103515625, 0.5, 1.0])
+
+
+def minimum_jerk_palms(onset, duration, standoff, amplitude, frames, period=1 / 30,
+                       direction=(0.0, 0.6, 0.8)):
+    """Palms of a straight minimum-jerk reach toward the origin, stopping ``standoff``
+    short of it, from rest (``amplitude`` farther) at time ``onset``."""
+    times = np.arange(frames) * period
+    phase = np.clip((times - onset) / duration, 0.0, 1.0)
+    gap = standoff + amplitude * (1.0 - core.minimum_jerk_profile(phase))
+    return gap[:, None] * np.asarray(direction)
+
+
+@settings(max_examples=25, deadline=None)
+@given(onset=st.floats(0.0, 0.5), duration=st.floats(1.0, 4.0),
+       standoff=st.floats(0.02, 0.06), amplitude=st.floats(0.2, 0.5),
+       phase=st.floats(0.4, 0.95))
+def test_minimum_jerk_fit_of_an_exact_reach_is_its_time_to_arrive(onset, duration, standoff,
+                                                                  amplitude, phase):
+    now = int(round((onset + phase * duration) * 30))
+    palms = minimum_jerk_palms(onset, duration, standoff, amplitude, now + 1)[-90:]
+    expected = onset + duration - now / 30
+    assert core.minimum_jerk_time_to_arrive(palms, [0, 0, 0], 1 / 30) == pytest.approx(
+        expected, abs=2e-3)
+
+
+def test_minimum_jerk_fit_skips_dropouts_and_knows_when_it_cannot_tell():
+    palms = minimum_jerk_palms(0.2, 2.0, 0.04, 0.4, 61)
+    clean = core.minimum_jerk_time_to_arrive(palms, [0, 0, 0], 1 / 30)
+    assert clean == pytest.approx(0.2, abs=2e-3)
+    holed = palms.copy()
+    holed[[20, 21, 40]] = np.nan
+    assert core.minimum_jerk_time_to_arrive(holed, [0, 0, 0], 1 / 30) == pytest.approx(
+        0.2, abs=2e-3)
+    holed[-1] = np.nan  # no palm now
+    assert math.isnan(core.minimum_jerk_time_to_arrive(holed, [0, 0, 0], 1 / 30))
+    assert math.isnan(core.minimum_jerk_time_to_arrive(palms[-9:], [0, 0, 0], 1 / 30))
+    still = np.repeat(palms[:1], 30, axis=0)  # at rest, not approaching
+    assert math.isnan(core.minimum_jerk_time_to_arrive(still, [0, 0, 0], 1 / 30))
+    arrived = minimum_jerk_palms(0.0, 1.0, 0.04, 0.4, 60)  # at rest at the object
+    assert core.minimum_jerk_time_to_arrive(arrived, [0, 0, 0], 1 / 30) == pytest.approx(
+        0.0, abs=1e-6)
+
+
+def test_minimum_jerk_timing_closes_at_the_lead_and_has_no_distance_backstop():
+    card = PLAN.positions[1]
+    params = dataclasses.replace(PARAMS, timing="minimum_jerk", fit_window=90,
+                                 close_distance=0.5)  # a backstop that would close at once
+    reach = card + minimum_jerk_palms(0.0, 2.0, 0.04, 0.4, 61)
+    state, closed_at = core.ControllerState(), None
+    for i, palm in enumerate(reach):
+        state = core.controller_step(state, [0.05, 0.95], [1], -1.0, palm, PLAN, params)
+        if closed_at is None and state.closing_item == 1:
+            closed_at = i
+    assert len(state.palms) == closed_at + 1  # the whole reach so far (< 90 frames)
+    remaining = 2.0 - closed_at / 30
+    assert remaining <= PLAN.leads[1] < remaining + 1 / 30 + 2e-3
+
+
+def test_fit_window_is_validated_and_sets_the_history():
+    assert core.GraspControllerParams(timing="minimum_jerk", fit_window=45).history_frames == 45
+    assert core.GraspControllerParams(timing="kinematic", tau_window=6).history_frames == 6
+    for bad in (9, 10.5, True):
+        with pytest.raises(ValueError, match="fit_window"):
+            core.GraspControllerParams(fit_window=bad).validate()

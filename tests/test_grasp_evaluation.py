@@ -65,8 +65,7 @@ def assert_replay_is_the_diagram(scenario, dataset, reach):
     config = scenario.controller
     plan = controller_core.GraspPlan.of(dataset.scene, config.hand,
                                         period=scenario.tracker.period)
-    grip, aperture = grasp.replay(run, plan, config, config.hand, scenario.tracker.period,
-                                  "filtered")
+    grip, aperture = grasp.replay(run, plan, config, config.hand, scenario.tracker.period)
     np.testing.assert_array_equal(grip, run["grip"])
     np.testing.assert_allclose(aperture, run["aperture"], atol=1e-12)
     return run
@@ -119,11 +118,21 @@ def test_kinematic_replay_is_the_diagram_and_tune_chooses_a_timing(tiny):
     run = assert_replay_is_the_diagram(grasp.method_scenario("pf", KINEMATIC), tiny, 1)
     grid = {**grasp.TUNING_GRID, "confidence": (0.6,), "closing_margin": (0.0,),
             "tau_gain": (1.0, 2.5), "contact_distance": (0.04,), "tau_window": (6,),
-            "closing_margin_kinematic": (0.0,)}
+            "closing_margin_kinematic": (0.0,), "fit_window": (45,),
+            "closing_margin_fit": (0.0, 0.1, 0.2)}
     tuning = grasp.tune({"pf": [run]}, tiny, KINEMATIC, grid=grid, subjects=(0,))
     assert tuning["chosen"]["timing"] in controller_core.GraspControllerParams.TIMINGS
-    assert len(tuning["grid_kinematic"]) == 2 * 2  # kinematic and fused, two gains
+    # kinematic and fused at two gains each, minimum jerk at three margins
+    assert len(tuning["grid_kinematic"]) == 2 * 2 + 3
     assert grasp.format_timing_choice(tuning)[0].startswith("  timing estimate")
+
+
+def test_minimum_jerk_replay_is_the_diagram_through_dropouts(tiny):
+    scenario = ps.ProsthesisScenario(controller=ps.GraspController(timing="minimum_jerk"))
+    for name in ("pf", "heading"):
+        run = assert_replay_is_the_diagram(grasp.method_scenario(name, scenario), tiny, 0)
+        assert (run["valid"] < 0.5).any()  # the reach has tracker dropouts
+        assert (run["aperture"] < 0.1).any()  # and the hand closed
 
 
 def test_a_dataset_from_before_grasps_takes_the_shipped_worlds_grasps(tiny, tmp_path, capsys):

@@ -135,7 +135,9 @@ TUNING_GRID = {"confidence": (0.4, 0.5, 0.6, 0.7, 0.8, 0.9),
                "tau_gain": (1.5, 2.0, 2.5),
                "contact_distance": (0.02, 0.04, 0.05, 0.06),
                "tau_window": (4, 6, 8),
-               "closing_margin_kinematic": (-0.1, 0.0, 0.1)}
+               "closing_margin_kinematic": (-0.1, 0.0, 0.1),
+               "fit_window": (45, 90),
+               "closing_margin_fit": (0.0, 0.05, 0.1, 0.15, 0.2, 0.25)}
 
 
 def parse_methods(value) -> list[str]:
@@ -247,19 +249,20 @@ def score_runs(runs: list[dict], dataset: ReachDataset, *, subjects=None, grips=
 
 def replay(run: dict, plan: controller_core.GraspPlan,
            params: controller_core.GraspControllerParams, hand_params: hand_core.HandParams,
-           period: float, palm: str) -> tuple[np.ndarray, np.ndarray]:
+           period: float) -> tuple[np.ndarray, np.ndarray]:
     """The controller and hand cores over a run's logged estimate, frame by frame as the
-    diagram runs them (controller after the estimator, the hand integrating the
-    command it held since the last frame): the (grip, aperture) rows the diagram
-    would log with ``params``. ``palm`` names the run's palm signal the estimator
-    read (``"filtered"``; the same as ``"measured"`` without a prefilter)."""
+    diagram runs them (controller after the estimator, reading the tracker's palm, NaN
+    where the frame was not valid; the hand integrating the command it held since the
+    last frame): the (grip, aperture) rows the diagram would log with ``params``."""
     state, hand = controller_core.ControllerState(), hand_core.open_hand(hand_params)
     held = (-1.0, hand_params.max_aperture)
+    palms = np.where(np.asarray(run["valid"], dtype=float).reshape(-1, 1) >= 0.5,
+                     run["measured"], np.nan)
     grips, apertures = [], []
     for k in range(len(run["times"])):
         state = controller_core.controller_step(
             state, run["probabilities"][k], run["predicted"][k], float(run["tta"][k]),
-            run[palm][k], plan, params)
+            palms[k], plan, params)
         hand = hand_core.step(hand, held[0], held[1], period, hand_params)
         held = controller_core.commands(state, plan)
         grips.append(hand.grip)
@@ -287,7 +290,7 @@ def tune(runs: dict[str, list[dict]], dataset: ReachDataset, scenario: ps.Prosth
                 params = dataclasses.replace(params,
                                              approach_distance=changes["approach_distance"])
         mine = [run for run in runs[name] if int(dataset.subject[run["reach"]]) in subjects]
-        grips = {run["reach"]: replay(run, plan, params, hand_params, period, "filtered")
+        grips = {run["reach"]: replay(run, plan, params, hand_params, period)
                  for run in mine}
         return score_runs(mine, dataset, grips=grips)["success_rate"]
 
@@ -311,13 +314,16 @@ def tune(runs: dict[str, list[dict]], dataset: ReachDataset, scenario: ps.Prosth
                                 for (c, m), v in first.items()]
         best = {"timing": "estimate", "success_rate": first[(chosen["confidence"],
                                                              chosen["closing_margin"])]}
-        axes = {"tau_gain": grid["tau_gain"], "contact_distance": grid["contact_distance"],
-                "tau_window": grid["tau_window"],
-                "closing_margin": grid["closing_margin_kinematic"]}
+        tau_axes = {"tau_gain": grid["tau_gain"],
+                    "contact_distance": grid["contact_distance"],
+                    "tau_window": grid["tau_window"],
+                    "closing_margin": grid["closing_margin_kinematic"]}
+        fit_axes = {"fit_window": grid["fit_window"], "closing_margin": grid["closing_margin_fit"]}
         record["grid_kinematic"] = []
         for timing in grid["timing"]:  # 2b. the timing mode, at that confidence
             if timing == "estimate":
                 continue
+            axes = fit_axes if timing == "minimum_jerk" else tau_axes
             for values in itertools.product(*axes.values()):
                 point = {"timing": timing, **dict(zip(axes, values, strict=True))}
                 point["success_rate"] = success(timed, **point)

@@ -97,6 +97,7 @@ def run_reach(scenario: ps.ProsthesisScenario, dataset: ReachDataset, r: int,
             "probabilities": result["item_probabilities"],
             "tta": result["time_to_arrive"], "tta_true": result["true_time_to_arrive"],
             "measured": result["measured_palm"], "filtered": result["filtered_palm"],
+            "valid": result["measurement_valid"],
             **{name: result[name] for name in HAND_SIGNALS if name in result.signals}}
 
 

@@ -26,16 +26,18 @@ class GraspController(LeafSystem):
         - predicted_item
         - time_to_arrive
         - palm_position
+        - palm_valid
         output_ports:
         - grip_command
         - aperture_command
         - closing_item
 
     Inputs: the estimator contract (``item_probabilities`` (K), ``predicted_item``
-    (1; −1 undecided), ``time_to_arrive`` (1, s; −1 not estimated)) and
-    ``palm_position`` (3, m, scene frame: what the estimator reads; for the
-    approach gate and the distance fallback -- left unconnected, the controller
-    pre-shapes but never closes). Outputs
+    (1; −1 undecided), ``time_to_arrive`` (1, s; −1 not estimated)),
+    ``palm_position`` (3, m, scene frame: the tracker's measurement, for the approach
+    gate, the distance fallback and the kinematic timings -- left unconnected, the
+    controller pre-shapes but never closes) and ``palm_valid`` (1; 0: a dropout,
+    the palm is taken as NaN for that frame; left unconnected: always valid). Outputs
     (computed from state only, so the loop through the hand has no algebraic
     loop): ``grip_command`` (1; a pattern index, −1 none), ``aperture_command``
     (1, m), ``closing_item`` (1; the item closed on, −1 while open).
@@ -44,8 +46,8 @@ class GraspController(LeafSystem):
     hand's parameters ``hand_params`` (the controller knows its hand). A periodic
     discrete update every ``period`` seconds at ``offset`` (just after the
     estimator's update in the same frame) takes one frame of the estimate and of
-    the palm (the ``timing`` modes ``kinematic`` and ``fused`` time the closure
-    from the palms of the last ``tau_window`` frames, held in the discrete
+    the palm (the ``timing`` modes other than ``estimate`` time the closure from the
+    palms of the last ``tau_window`` or ``fit_window`` frames, held in the discrete
     state); it is also a forced discrete update.
     """
 
@@ -60,12 +62,13 @@ class GraspController(LeafSystem):
         if not period > 0 or not offset >= 0:
             raise ValueError(f"period must be > 0 and offset >= 0, got {period!r}, {offset!r}")
         self._plan = core.GraspPlan.of(scene, hand_params, period=period)
-        self._window = int(self._params.tau_window)
+        self._window = self._params.history_frames
         self._probabilities = self.DeclareVectorInputPort("item_probabilities",
                                                           scene.num_items)
         self._predicted = self.DeclareVectorInputPort("predicted_item", 1)
         self._time_to_arrive = self.DeclareVectorInputPort("time_to_arrive", 1)
         self._palm = self.DeclareVectorInputPort("palm_position", 3)
+        self._palm_valid = self.DeclareVectorInputPort("palm_valid", 1)
         self._state = self.DeclareDiscreteState(self._state_vector(core.ControllerState()))
         self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._update)
@@ -102,8 +105,10 @@ class GraspController(LeafSystem):
                                [len(state.palms)]]).astype(float)
 
     def _update(self, context, discrete_state):
-        palm = (self._palm.Eval(context) if self._palm.HasValue(context)
-                else np.full(3, np.nan))
+        palm = np.full(3, np.nan)
+        if self._palm.HasValue(context) and not (
+                self._palm_valid.HasValue(context) and self._palm_valid.Eval(context)[0] < 0.5):
+            palm = self._palm.Eval(context)
         state = core.controller_step(
             self.controller_state(context), self._probabilities.Eval(context),
             self._predicted.Eval(context), float(self._time_to_arrive.Eval(context)[0]),

@@ -3,8 +3,9 @@ pure core of :class:`~intentsim.systems.prosthesis.grasp_controller.GraspControl
 (no Drake).
 
 The controller reads only the estimator port contract (``item_probabilities``,
-``predicted_item``, ``time_to_arrive``) and, for the fallback below, the palm
-position the estimator reads. Per frame (:func:`controller_step`):
+``predicted_item``, ``time_to_arrive``) and the palm as the tracker measured it
+(NaN in a dropout), for the approach gate, the fallback and the kinematic timings
+below. Per frame (:func:`controller_step`):
 
 1. **Hold** while the estimate is undecided: ``predicted_item`` is −1 (or not an
    item index) or its probability is below ``confidence`` (or NaN). The hand
@@ -24,16 +25,16 @@ position the estimator reads. Per frame (:func:`controller_step`):
    estimator does not estimate t_a (``time_to_arrive`` −1, or any negative number:
    the HMM bank, the nearest-item baseline): close when the palm is within ``close_distance`` of
    the leading item's centre (a distance, not a time: those estimators say
-   nothing about when). A NaN ``time_to_arrive`` or a non-finite palm never
-   closes. The aperture command is then the leading item's width, and the
-   decision is final (committed): the hand does not reopen on a later, noisier
+   nothing about when). A NaN ``time_to_arrive`` never closes; a non-finite palm
+   (a tracker dropout) passes neither the gate nor the fallback. The aperture
+   command is then the leading item's width, and the decision is final (committed): the hand does not reopen on a later, noisier
    frame, and the grip stays (the hand could not switch pattern closed anyway).
 
 **Timing** (``timing``): which time to arrive step 3 compares with the lead.
 
 - ``estimate``: the estimator's t_a, as above (the default before the kinematic
   timing existed).
-- ``kinematic`` (the default, chosen by the tuning): a time to contact from the
+- ``kinematic``: a time to contact from the
   palm alone, Lee's tau (Lee 1976, Perception 5:437–459: the gap over its
   closing rate, the variable motor control finds timing interceptions and
   grasps): over the last ``tau_window``
@@ -54,10 +55,19 @@ position the estimator reads. Per frame (:func:`controller_step`):
 - ``fused``: the later of the estimator's t_a and ``tau_gain`` · τ (both run
   short -- a particle filter's t_a late in a reach, τ on a decelerating hand --
   so the later one closes less early); τ alone for an estimator without a t_a.
+- ``minimum_jerk`` (the default, chosen by the tuning): the time to arrive of a
+  minimum-jerk reach (Flash & Hogan 1985, J Neurosci 5:1688–1703) fitted to the
+  palm's gap to the leading item over the last ``fit_window`` frames
+  (:func:`minimum_jerk_time_to_arrive`): where τ reads the last few frames and
+  needs a gain for the deceleration, the fit uses the whole reach seen so far and
+  the deceleration is in the model; the stopping gap is fitted too, so no contact
+  distance. No distance backstop (the fit of a hand at rest at the object says
+  0). Like ``kinematic``, it times every estimator, those without a t_a too.
 
 In every mode the approach gate applies and a NaN ``time_to_arrive`` never
-closes. The controller keeps the palms of the last ``tau_window`` frames in its
-state whatever the mode (:class:`ControllerState`).
+closes. The controller keeps the palms of the last ``tau_window`` frames
+(``fit_window`` for ``minimum_jerk``) in its state (:class:`ControllerState`);
+a NaN palm (a tracker dropout) is kept as a NaN row, left out of the fits.
 
 Outputs are never NaN: grip command −1 or a pattern index, aperture command the
 open aperture or an item's width.
@@ -70,6 +80,7 @@ import math
 from typing import ClassVar
 
 import numpy as np
+from scipy import optimize
 
 from intentsim.systems.prosthesis import prosthetic_hand_core as hand
 from intentsim.systems.prosthesis.scene import Scene
@@ -77,6 +88,11 @@ from intentsim.systems.prosthesis.scene import Scene
 #: The hand is closed on an object when its aperture is within this of the object's
 #: width (m): 5 mm, about the slack of a compliant finger pad.
 CLOSED_TOLERANCE = 0.005
+#: Fewest finite palms a minimum-jerk fit is made from.
+MIN_FIT_FRAMES = 10
+#: Least approach (m) a minimum-jerk fit must explain: below it the window holds a hand
+#: at rest (tracker jitter is ~5 mm), which the fit cannot tell arrived from not started.
+MIN_FIT_APPROACH = 0.02
 
 
 @dataclasses.dataclass
@@ -103,8 +119,15 @@ class GraspControllerParams:
     tau_gain: float = 2.0
     #: Palm-to-item-centre distance (m) at contact: the gap tau closes.
     contact_distance: float = 0.05
+    #: Frames of the palm the ``minimum_jerk`` timing is fitted over (>= 10).
+    fit_window: int = 90
 
-    TIMINGS: ClassVar[tuple[str, ...]] = ("estimate", "kinematic", "fused")
+    TIMINGS: ClassVar[tuple[str, ...]] = ("estimate", "kinematic", "fused", "minimum_jerk")
+
+    @property
+    def history_frames(self) -> int:
+        """Palms the controller keeps: what its timing fits over."""
+        return int(self.fit_window if self.timing == "minimum_jerk" else self.tau_window)
 
     def timed_by_estimate(self):
         """These parameters (or a subclass's, e.g. the scenario schema) for an estimator
@@ -135,6 +158,10 @@ class GraspControllerParams:
                 float(self.tau_window).is_integer() and self.tau_window >= 2):
             raise ValueError(f"tau_window: must be a whole number of frames >= 2, got "
                              f"{self.tau_window}")
+        if isinstance(self.fit_window, bool) or not (
+                float(self.fit_window).is_integer() and self.fit_window >= MIN_FIT_FRAMES):
+            raise ValueError(f"fit_window: must be a whole number of frames >= "
+                             f"{MIN_FIT_FRAMES}, got {self.fit_window}")
         if not (math.isfinite(self.tau_gain) and self.tau_gain > 0):
             raise ValueError(f"tau_gain: must be > 0, got {self.tau_gain}")
         if not (math.isfinite(self.contact_distance) and self.contact_distance >= 0):
@@ -144,8 +171,8 @@ class GraspControllerParams:
 @dataclasses.dataclass(frozen=True)
 class ControllerState:
     """The item pre-shaped for (−1: none yet), the item closed on (−1: open) and the
-    palms of the last frames, oldest first (at most ``tau_window``; NaN rows:
-    dropouts)."""
+    palms of the last frames, oldest first (at most
+    :attr:`GraspControllerParams.history_frames`; NaN rows: dropouts)."""
 
     shaped_item: int = -1
     closing_item: int = -1
@@ -209,11 +236,90 @@ def time_to_contact(palms, target, period: float, contact_distance: float = 0.0)
     return max(gap_mean - slope * t_mean, 0.0) / -slope
 
 
+def minimum_jerk_profile(phase):
+    """Flash & Hogan's minimum-jerk progress s(φ) = 10φ³ − 15φ⁴ + 6φ⁵ (φ in [0, 1])."""
+    return phase**3 * (10.0 - 15.0 * phase + 6.0 * phase**2)
+
+
+def _fit_residuals(times, gaps, remaining, duration):
+    """For candidate (time to arrive, duration) pairs, the least-squares residual of
+    gap(t) = g_f + A (1 − s(φ(t))) with A > 0 (inf where A <= 0 or the model is flat
+    over the frames); g_f and A are solved in closed form for each pair."""
+    phase = np.clip(1.0 - (remaining[:, None] - times[None, :]) / duration[:, None], 0.0, 1.0)
+    basis = 1.0 - minimum_jerk_profile(phase)
+    basis -= basis.mean(axis=1, keepdims=True)
+    centred = gaps - gaps.mean()
+    spread = np.einsum("ij,ij->i", basis, basis)
+    scale = basis @ centred / np.maximum(spread, 1e-300)
+    residual = centred @ centred - scale * (basis @ centred)
+    return np.where((scale > 0) & (spread > 1e-12), residual, np.inf)
+
+
+#: The coarse grid the minimum-jerk fit starts from: time to arrive (s) and duration
+#: (s, log-spaced).
+FIT_REMAINING = np.arange(0.0, 3.0 + 1e-9, 0.1)
+FIT_DURATIONS = np.geomspace(0.3, 8.0, 25)
+
+
+def _closed_form(times, gaps, remaining, duration):
+    """(g_f, A) of the least-squares fit at one (time to arrive, duration)."""
+    phase = np.clip(1.0 - (remaining - times) / duration, 0.0, 1.0)
+    basis = 1.0 - minimum_jerk_profile(phase)
+    centred = basis - basis.mean()
+    scale = float(centred @ (gaps - gaps.mean()) / max(float(centred @ centred), 1e-300))
+    return float(gaps.mean() - scale * basis.mean()), scale
+
+
+def minimum_jerk_time_to_arrive(palms, target, period: float) -> float:
+    """The time (s) until a palm reaching ``target`` arrives, from a minimum-jerk fit to
+    its gap over the frames ``palms`` (n, 3; oldest first, ``period`` s apart, the
+    last one now). The gap |palm − target| is fitted as g_f + A (1 − s(φ)), φ the
+    reach's phase: 0 before it starts, 1 from arrival on, by least squares in the
+    time to arrive, the duration, the stopping gap g_f and the amplitude A > 0: from
+    the best point of a coarse grid (:data:`FIT_REMAINING` x :data:`FIT_DURATIONS`,
+    g_f and A in closed form at each), refined by a bounded trust-region solve. The
+    palm stops short of the centre by an unknown standoff, which g_f absorbs (no
+    contact distance to tune), and the whole fitted reach constrains the arrival,
+    not the last few frames (which, on a decelerating hand, say little about it).
+    NaN: no estimate (the current palm not finite, fewer than
+    :data:`MIN_FIT_FRAMES` finite frames, or an approach A below
+    :data:`MIN_FIT_APPROACH`: a hand at rest)."""
+    palms = np.asarray(palms, dtype=float).reshape(-1, 3)
+    if palms.shape[0] < MIN_FIT_FRAMES or not np.all(np.isfinite(palms[-1])):
+        return math.nan
+    gaps = np.linalg.norm(palms - np.asarray(target, dtype=float), axis=1)
+    times = (np.arange(palms.shape[0]) - (palms.shape[0] - 1)) * period
+    finite = np.isfinite(gaps)
+    if np.count_nonzero(finite) < MIN_FIT_FRAMES:
+        return math.nan
+    times, gaps = times[finite], gaps[finite]
+    remaining, duration = (g.ravel() for g in np.meshgrid(FIT_REMAINING, FIT_DURATIONS))
+    residuals = _fit_residuals(times, gaps, remaining, duration)
+    best = int(np.argmin(residuals))
+    if not np.isfinite(residuals[best]):
+        return math.nan  # the palm has not approached the target over the window
+
+    def misfit(x):
+        phase = np.clip(1.0 - (x[2] - times) / x[3], 0.0, 1.0)
+        return x[0] + x[1] * (1.0 - minimum_jerk_profile(phase)) - gaps
+
+    start = [*_closed_form(times, gaps, remaining[best], duration[best]),
+             remaining[best], duration[best]]
+    lower, upper = [-np.inf, 0.0, 0.0, FIT_DURATIONS[0]], [np.inf, np.inf, 10.0, 20.0]
+    start = np.clip(start, lower, upper)
+    fit = optimize.least_squares(misfit, start, bounds=(lower, upper),
+                                 x_scale=[0.01, 0.1, 0.1, 0.5])
+    return float(fit.x[2]) if fit.x[1] >= MIN_FIT_APPROACH else math.nan
+
+
 def kinematic_time_to_arrive(item: int, time_to_arrive: float, palms, plan: GraspPlan,
                              params: GraspControllerParams) -> float:
-    """The time to arrive a ``kinematic`` or ``fused`` closure compares with the lead
-    (see the module): ``tau_gain`` · tau, or for ``fused`` the later of that and a
-    non-negative ``time_to_arrive``. NaN: no estimate."""
+    """The time to arrive a ``kinematic``, ``fused`` or ``minimum_jerk`` closure compares
+    with the lead (see the module): ``tau_gain`` · tau, or for ``fused`` the later of
+    that and a non-negative ``time_to_arrive``, or the minimum-jerk fit. NaN: no
+    estimate."""
+    if params.timing == "minimum_jerk":
+        return minimum_jerk_time_to_arrive(palms, plan.positions[item], plan.period)
     tau = params.tau_gain * time_to_contact(palms, plan.positions[item], plan.period,
                                             params.contact_distance)
     if params.timing == "fused" and time_to_arrive >= 0 and not math.isnan(tau):
@@ -224,21 +330,23 @@ def kinematic_time_to_arrive(item: int, time_to_arrive: float, palms, plan: Gras
 def is_due(item: int, time_to_arrive: float, palm, plan: GraspPlan,
            params: GraspControllerParams, palms=()) -> bool:
     """Whether the hand must start closing on ``item`` now (see the module); ``palms``:
-    the recent palms, the current one last (the kinematic timings)."""
-    palm = np.asarray(palm, dtype=float)
-    if not (math.isfinite(time_to_arrive) and np.all(np.isfinite(palm))):
+    the recent palms, the current one last (the kinematic timings). A non-finite palm
+    is at no distance: it fails the approach gate (unless there is none, ``.inf``)
+    and the fallback."""
+    if not math.isfinite(time_to_arrive):
         return False
-    distance = float(np.linalg.norm(palm - plan.positions[item]))
+    palm = np.asarray(palm, dtype=float)
+    distance = (float(np.linalg.norm(palm - plan.positions[item]))
+                if np.all(np.isfinite(palm)) else math.nan)
+    if not (distance <= params.approach_distance or params.approach_distance == math.inf):
+        return False
     if params.timing != "estimate":
-        if distance > params.approach_distance:
-            return False
-        if distance <= params.close_distance:
+        if distance <= params.close_distance and params.timing != "minimum_jerk":
             return True  # at the object: a hand at rest there has no finite tau
         timed = kinematic_time_to_arrive(item, time_to_arrive, palms, plan, params)
         return timed <= plan.leads[item] + params.closing_margin  # NaN: False
     if time_to_arrive >= 0:
-        return (time_to_arrive <= plan.leads[item] + params.closing_margin
-                and distance <= params.approach_distance)
+        return time_to_arrive <= plan.leads[item] + params.closing_margin
     return distance <= params.close_distance
 
 
@@ -249,7 +357,7 @@ def controller_step(state: ControllerState, probabilities, predicted_item,
     if state.closing_item >= 0:
         return state  # committed
     palm = tuple(float(x) for x in np.asarray(palm, dtype=float).reshape(3))
-    palms = (state.palms + (palm,))[-int(params.tau_window):]
+    palms = (state.palms + (palm,))[-params.history_frames:]
     item = leading_item(probabilities, predicted_item, params.confidence)
     if item < 0:
         return dataclasses.replace(state, palms=palms)  # hold
