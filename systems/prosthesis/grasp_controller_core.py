@@ -27,8 +27,9 @@ below. Per frame (:func:`controller_step`):
    the leading item's centre (a distance, not a time: those estimators say
    nothing about when). A NaN ``time_to_arrive`` never closes; a non-finite palm
    (a tracker dropout) passes neither the gate nor the fallback. The aperture
-   command is then the leading item's width, and the decision is final (committed): the hand does not reopen on a later, noisier
-   frame, and the grip stays (the hand could not switch pattern closed anyway).
+   command is then the leading item's width, and the decision is final
+   (committed): the hand does not reopen on a later, noisier frame, and the grip
+   stays (the hand could not switch pattern closed anyway).
 
 **Timing** (``timing``): which time to arrive step 3 compares with the lead.
 
