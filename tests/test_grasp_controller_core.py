@@ -72,6 +72,11 @@ def test_approach_gate_waits_for_the_palm():
     near = [0.1, 0.0, -0.1 + 0.09]
     assert run([([0, 1], 1, 0.1, near)], gated) == [(2.0, 0.01)]
     assert run([([0, 1], 1, 0.1, [np.nan] * 3)], gated) == [(2.0, 0.1)]  # fails closed
+    # a dropout keeps the gate where the palm was last seen
+    stream = [([0, 1], 1, 1.0, near), ([0, 1], 1, 0.1, [np.nan] * 3)]
+    assert run(stream, gated) == [(2.0, 0.1), (2.0, 0.01)]
+    stream = [([0, 1], 1, 1.0, FAR), ([0, 1], 1, 0.1, [np.nan] * 3)]
+    assert run(stream, gated) == [(2.0, 0.1), (2.0, 0.1)]
     # without a gate the timed closure needs no palm (a dropout does not delay it)
     assert run([([0, 1], 1, 0.1, [np.nan] * 3)], PARAMS) == [(2.0, 0.01)]
 
@@ -256,8 +261,9 @@ def test_minimum_jerk_fit_skips_dropouts_and_knows_when_it_cannot_tell():
     holed[[20, 21, 40]] = np.nan
     assert core.minimum_jerk_time_to_arrive(holed, [0, 0, 0], 1 / 30) == pytest.approx(
         0.2, abs=2e-3)
-    holed[-1] = np.nan  # no palm now
-    assert math.isnan(core.minimum_jerk_time_to_arrive(holed, [0, 0, 0], 1 / 30))
+    holed[-1] = np.nan  # no palm now: the fit of the frames before still says when
+    assert core.minimum_jerk_time_to_arrive(holed, [0, 0, 0], 1 / 30) == pytest.approx(
+        0.2, abs=2e-3)
     assert math.isnan(core.minimum_jerk_time_to_arrive(palms[-9:], [0, 0, 0], 1 / 30))
     still = np.repeat(palms[:1], 30, axis=0)  # at rest, not approaching
     assert math.isnan(core.minimum_jerk_time_to_arrive(still, [0, 0, 0], 1 / 30))

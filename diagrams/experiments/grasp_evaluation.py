@@ -56,9 +56,10 @@ subjects 8–9; one controller serves every estimator (no per-estimator values):
    the smaller margin, then to the higher confidence (the more conservative);
    then, at that confidence, the **timing mode**: for ``kinematic`` and ``fused``
    the grid of ``tau_gain`` x ``contact_distance`` x ``tau_window`` x
-   ``closing_margin`` (``closing_margin_kinematic``); a mode replaces
-   ``estimate`` only if it is strictly better on the PF's training success (ties:
-   the first on the grid, ``estimate`` first);
+   ``closing_margin`` (``closing_margin_kinematic``), for ``minimum_jerk`` the
+   grid of ``fit_window`` x ``closing_margin`` (``closing_margin_fit``); a mode
+   replaces ``estimate`` only if it is strictly better on the PF's training
+   success (ties: the first on the grid, ``estimate`` first);
 3. ``close_distance`` (the estimators without a time to arrive use it; the
    kinematic timings as a backstop): the best mean training success of the HMM
    and the nearest-item baseline with ``timing: estimate``.

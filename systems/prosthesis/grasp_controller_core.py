@@ -20,14 +20,15 @@ below. Per frame (:func:`controller_step`):
    k's width (:func:`~intentsim.systems.prosthesis.prosthetic_hand_core.time_to_reach`):
    so that the hand is closed at the predicted arrival (``closing_margin`` > 0
    closes earlier), and only once the palm is within ``approach_distance`` of the
-   item's centre (a hand does not close in free space on an early estimate; a
-   non-finite palm fails this gate, ``.inf`` disables it). **Fallback** when the
-   estimator does not estimate t_a (``time_to_arrive`` −1, or any negative number:
-   the HMM bank, the nearest-item baseline): close when the palm is within ``close_distance`` of
-   the leading item's centre (a distance, not a time: those estimators say
-   nothing about when). A NaN ``time_to_arrive`` never closes; a non-finite palm
-   (a tracker dropout) passes neither the gate nor the fallback. The aperture
-   command is then the leading item's width, and the decision is final
+   item's centre (a hand does not close in free space on an early estimate; the
+   gate measures the latest palm seen in the kept frames, so a dropout does not
+   shut it, and with none seen it stays shut; ``.inf`` disables it).
+   **Fallback** when the estimator does not estimate t_a (``time_to_arrive`` −1,
+   or any negative number: the HMM bank, the nearest-item baseline): close when
+   the palm is within ``close_distance`` of the leading item's centre (a
+   distance, not a time: those estimators say nothing about when; measured like
+   the gate). A NaN ``time_to_arrive`` never closes. The aperture command is
+   then the leading item's width, and the decision is final
    (committed): the hand does not reopen on a later, noisier frame, and the grip
    stays (the hand could not switch pattern closed anyway).
 
@@ -282,11 +283,11 @@ def minimum_jerk_time_to_arrive(palms, target, period: float) -> float:
     palm stops short of the centre by an unknown standoff, which g_f absorbs (no
     contact distance to tune), and the whole fitted reach constrains the arrival,
     not the last few frames (which, on a decelerating hand, say little about it).
-    NaN: no estimate (the current palm not finite, fewer than
-    :data:`MIN_FIT_FRAMES` finite frames, or an approach A below
-    :data:`MIN_FIT_APPROACH`: a hand at rest)."""
+    Frames with a non-finite palm (dropouts, the current one too) are left out.
+    NaN: no estimate (fewer than :data:`MIN_FIT_FRAMES` finite frames, or an
+    approach A below :data:`MIN_FIT_APPROACH`: a hand at rest)."""
     palms = np.asarray(palms, dtype=float).reshape(-1, 3)
-    if palms.shape[0] < MIN_FIT_FRAMES or not np.all(np.isfinite(palms[-1])):
+    if palms.shape[0] < MIN_FIT_FRAMES:
         return math.nan
     gaps = np.linalg.norm(palms - np.asarray(target, dtype=float), axis=1)
     times = (np.arange(palms.shape[0]) - (palms.shape[0] - 1)) * period
@@ -331,14 +332,16 @@ def kinematic_time_to_arrive(item: int, time_to_arrive: float, palms, plan: Gras
 def is_due(item: int, time_to_arrive: float, palm, plan: GraspPlan,
            params: GraspControllerParams, palms=()) -> bool:
     """Whether the hand must start closing on ``item`` now (see the module); ``palms``:
-    the recent palms, the current one last (the kinematic timings). A non-finite palm
-    is at no distance: it fails the approach gate (unless there is none, ``.inf``)
-    and the fallback."""
+    the recent palms, the current one last (the kinematic timings). The gate and the
+    fallback measure the latest finite palm of ``palms`` (``palm`` without them): a
+    dropout does not move the hand away; with no finite palm there is no distance,
+    which fails the gate (unless there is none, ``.inf``) and the fallback."""
     if not math.isfinite(time_to_arrive):
         return False
-    palm = np.asarray(palm, dtype=float)
-    distance = (float(np.linalg.norm(palm - plan.positions[item]))
-                if np.all(np.isfinite(palm)) else math.nan)
+    seen = np.asarray([palm, *palms][::-1], dtype=float).reshape(-1, 3)
+    seen = seen[np.all(np.isfinite(seen), axis=1)]
+    distance = (float(np.linalg.norm(seen[0] - plan.positions[item])) if len(seen)
+                else math.nan)
     if not (distance <= params.approach_distance or params.approach_distance == math.inf):
         return False
     if params.timing != "estimate":
