@@ -12,7 +12,7 @@ Example (every key optional; a misspelt key is an error)::
     tracker: {frame_rate: 30.0, latency: 0.066, noise_std: [0.004, 0.006, 0.004]}
     prefilter: !MovingAverage {window: 10}   # or !SavitzkyGolay {order: 1}, !NoPrefilter {}
     estimator: !ParticleFilter {num_particles: 100}   # or !HmmBank {model: ...}, !NoEstimator {}
-    controller: !NoController {}   # or !GraspController {confidence: 0.6, hand: {...}}
+    controller: !NoController {}   # or !GraspController {confidence: 0.5, hand: {...}}
     meshcat: false
 
 ``controller`` (issue 15) closes the loop: a

@@ -124,6 +124,10 @@ def test_kinematic_replay_is_the_diagram_and_tune_chooses_a_timing(tiny):
     assert tuning["chosen"]["timing"] in controller_core.GraspControllerParams.TIMINGS
     # kinematic and fused at two gains each, minimum jerk at three margins
     assert len(tuning["grid_kinematic"]) == 2 * 2 + 3
+    # the confidence is chosen again at a timing other than the estimate's
+    assert ("grid_confidence" in tuning) == (tuning["chosen"]["timing"] != "estimate")
+    assert [p["confidence"] for p in tuning.get("grid_confidence", [{"confidence": 0.6}])] == [
+        0.6]
     assert grasp.format_timing_choice(tuning)[0].startswith("  timing estimate")
 
 

@@ -59,7 +59,8 @@ subjects 8–9; one controller serves every estimator (no per-estimator values):
    ``closing_margin`` (``closing_margin_kinematic``), for ``minimum_jerk`` the
    grid of ``fit_window`` x ``closing_margin`` (``closing_margin_fit``); a mode
    replaces ``estimate`` only if it is strictly better on the PF's training
-   success (ties: the first on the grid, ``estimate`` first);
+   success (ties: the first on the grid, ``estimate`` first); then, at the chosen
+   timing, ``confidence`` again (the same grid, ties to the higher);
 3. ``close_distance`` (the estimators without a time to arrive use it; the
    kinematic timings as a backstop): the best mean training success of the HMM
    and the nearest-item baseline with ``timing: estimate``.
@@ -332,6 +333,11 @@ def tune(runs: dict[str, list[dict]], dataset: ReachDataset, scenario: ps.Prosth
                 if point["success_rate"] > best["success_rate"]:  # ties: the simpler
                     best = point
         chosen.update({k: v for k, v in best.items() if k != "success_rate"})
+        if best["timing"] != "estimate":  # 2c. the confidence again, at that timing
+            again = {c: success(timed, confidence=c) for c in grid["confidence"]}
+            chosen["confidence"] = max(again, key=lambda c: (again[c], c))
+            record["grid_confidence"] = [{"confidence": c, "success_rate": v}
+                                         for c, v in again.items()]
     untimed = [m for m in ("hmm", "nearest") if m in runs]
     if untimed:  # 3. the fallback distance for the estimators without a time to arrive
         second = {d: float(np.mean([success(m, close_distance=d, timing="estimate")

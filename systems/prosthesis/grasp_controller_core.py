@@ -105,17 +105,19 @@ class GraspControllerParams:
     evaluate grasp --tune``)."""
 
     #: Least probability of the leading item to act on (pre-shape, close).
-    confidence: float = 0.6
+    confidence: float = 0.5
     #: Seconds before the predicted arrival by which the hand is to be closed (tuned
-    #: with the kinematic timing; with ``timing: estimate`` the tuning chose 0.0).
-    closing_margin: float = -0.1
+    #: with the minimum-jerk timing: the tracker's latency and the fit's lateness).
+    closing_margin: float = 0.15
     #: Fallback without a time to arrive: close within this distance (m) of the item.
     close_distance: float = 0.06
     #: A timed closure waits until the palm is within this distance (m) of the item.
     approach_distance: float = 0.12
-    #: Time to arrive the closure uses: ``estimate``, ``kinematic`` or ``fused``.
-    timing: str = "kinematic"
-    #: Frames of the palm the kinematic time to contact is fitted over (>= 2).
+    #: Time to arrive the closure uses: ``estimate``, ``kinematic``, ``fused`` or
+    #: ``minimum_jerk``.
+    timing: str = "minimum_jerk"
+    #: Frames of the palm the kinematic time to contact is fitted over (>= 2). This and
+    #: the next two were chosen when ``kinematic`` was the default, on the prefiltered palm.
     tau_window: int = 8
     #: Kinematic time to arrive = tau_gain * tau (tau: constant closing speed).
     tau_gain: float = 2.0
