@@ -65,40 +65,43 @@ subjects 8–9; one controller serves every estimator (no per-estimator values):
    kinematic timings as a backstop): the best mean training success of the HMM
    and the nearest-item baseline with ``timing: estimate``.
 
-Chosen (``--tune`` on the paper world's default dataset; the defaults are its
-fixed point): ``approach_distance`` 0.12 m (oracle training success 1.0 ungated,
-1.0 at 0.12, 0.98 at 0.10), ``confidence`` 0.6 (with ``timing: estimate``: margin
-0.0, PF training success 0.51; 0.4–0.6 tie, 0.39 at 0.7), then ``timing:
-kinematic`` with ``tau_gain`` 2.0, ``contact_distance`` 0.05 m, ``tau_window`` 8
-and ``closing_margin`` -0.1 s (PF training success 0.73; ``fused`` ties at 0.73
-and loses the tie to the simpler mode; ``estimate`` 0.51), ``close_distance``
-0.06 m (mean HMM and nearest training success 0.40 with ``timing: estimate``).
+Chosen (``--tune`` on the paper world's default dataset, subjects 0–7 only; the
+defaults are its fixed point): ``approach_distance`` 0.12 m (oracle training
+success 1.0 ungated and at 0.12, 0.98 at 0.10), ``confidence`` 0.6 with ``timing:
+estimate`` (PF training success 0.38 at its best margin), then ``timing:
+minimum_jerk`` with ``fit_window`` 90 and ``closing_margin`` 0.15 s (PF training
+success 0.92; 0.90 at 0.2, 0.87 at 0.1, 0.87 at the best margin with a 45-frame
+window; the best ``kinematic`` and ``fused`` points 0.61, ``estimate`` 0.38), then
+``confidence`` 0.5 at that timing (0.93; 0.4 ties and loses to the higher, 0.92 at
+0.6, 0.66 at 0.7), ``close_distance`` 0.06 m (mean HMM and nearest training
+success 0.38 with ``timing: estimate``). The positive margin absorbs the tracker's
+66 ms latency and the fit's lateness on a noisy tail. The ``tau_*`` and
+``contact_distance`` defaults are those chosen when ``kinematic`` was the default
+(on the prefiltered palm, before the controller read the tracker's).
 
-**Measured** (``intentsim evaluate grasp`` on the default datasets; success on
-all subjects, held-out subjects 8–9 in brackets). Paper world, ``timing:
-kinematic`` (the defaults) -- PF 0.74 (0.78), pf3d 0.36 (0.44), HMM 0.29 (0.25),
-heading 0.73 (0.81), nearest 0.41 (0.38), oracle 1.00 (1.00; timed by the true
-t_a in every mode); with ``timing: estimate, closing_margin: 0.0`` (the previous
-defaults) PF 0.52 (0.56), pf3d 0.46 (0.66), HMM 0.31 (0.31), heading 0.39
-(0.44), nearest 0.43 (0.38). **The issue's target (PF >= 90 % of the oracle) is
-still missed**: 0.74 / 1.00. The PF's grip at contact is right on every reach;
-with its own time to arrive its closures are early (its t_a runs short by about
-0.3–0.5 s in the reach's last second, a bias no constant margin removes); timed
-by the palm's tau the median closing error is -0.02 s and the misses fall on
-both sides (16 % more than 0.15 s early, 10 % late): the scatter of a
-three-parameter model of the deceleration, not a bias. The raw-measurement
-estimators (pf3d, HMM, nearest) gain nothing or lose (pf3d 0.46 -> 0.36: its
-palm is the unfiltered tracker output, so its tau is noisier); the tuning serves
-the PF only, one controller for all.
-Surround world (not tuned on), ``timing: kinematic`` -- pf3d 0.58 (0.61), HMM
-0.14 (0.06), heading 0.29 (0.31), nearest 0.33 (0.36), oracle 0.99 (0.97); with
-the previous defaults pf3d 0.59, HMM 0.14, heading 0.23, nearest 0.29 (the PF
-needs Γ: n/a). The oracle runs ungated (``timed_by_estimate``); gated at 0.12 m
-it would get 0.83 there (the phone: a thin object with a 0.69 s closing lead on
-fast reaches, the wrist still farther than 12 cm away when the hand must start),
-which is what the paper-world gate costs every estimator on that object. The
-gate and the timing were not re-chosen there (that would tune on the reported
-world).
+**Measured** (``intentsim evaluate grasp`` on the default datasets, the defaults;
+success on all subjects, held-out subjects 8–9 in brackets). Paper world: PF 0.93
+(0.91), pf3d 0.92 (0.94), HMM 0.70 (0.69), heading 0.91 (0.94), nearest 0.84
+(0.81), oracle 1.00 (1.00). **The issue's target (PF >= 90 % of the oracle) is
+met**: 0.93 / 1.00 (training 0.93, held-out 0.91), median closing error +0.007 s.
+But one timing serves every estimator, and on the paper world every estimator but
+the HMM picks the right grip (the HMM has the wrong one at contact on 14 % of
+reaches, and 25 never close), so success is mostly the fit's: **the PF does not
+beat the heading baseline** (0.93 vs 0.91 overall, 0.91 vs 0.94 held out: a tie
+on 32 held-out reaches). Of the PF's 12 misses, 6 follow a grip switch (a
+confident early guess at a neighbour pre-shaped its grip; the 0.5 s pattern
+switch then delays the close past the window), 5 are late and 1 early with the
+right grip from the start. Timed by its own t_a (``timing: estimate, closing_margin: 0``) the PF gets
+0.36: its t_a runs short by 0.3–0.5 s in the reach's last second. Before the
+minimum-jerk fit (``kinematic``, prefiltered palm) the table read PF 0.74, pf3d
+0.36, HMM 0.29, heading 0.73, nearest 0.41.
+Surround world (not tuned on): pf3d 0.65 (0.61), HMM 0.18 (0.06), heading 0.63
+(0.61), nearest 0.44 (0.44), oracle 0.99 (0.97); the PF needs Γ (n/a). Its reaches
+are faster and asymmetric (the speed peak before mid-reach), which the symmetric
+minimum-jerk model does not fit as well, and the 12 cm gate (chosen on the paper
+world) starts the close late for the thin phone on fast reaches (gated at 0.12 m
+the oracle got 0.83 there). The gate and the timing were not re-chosen there (that
+would tune on the reported world).
 """
 
 from __future__ import annotations
