@@ -92,8 +92,8 @@ on 32 held-out reaches). Of the PF's 12 misses, 6 follow a grip switch (a
 confident early guess at a neighbour pre-shaped its grip; the 0.5 s pattern
 switch then delays the close past the window), 5 are late and 1 early with
 the right grip from the start. Timed by its own t_a (``timing: estimate,
-closing_margin: 0``) the PF gets 0.36: its t_a runs short by 0.3–0.5 s in the reach's last second. Before the
-minimum-jerk fit (``kinematic``, prefiltered palm) the table read PF 0.74, pf3d
+closing_margin: 0``) the PF gets 0.36: its t_a runs short by 0.3–0.5 s in the
+reach's last second. Before the minimum-jerk fit (``kinematic``, prefiltered palm) the table read PF 0.74, pf3d
 0.36, HMM 0.29, heading 0.73, nearest 0.41.
 Surround world (not tuned on): pf3d 0.65 (0.61), HMM 0.18 (0.06), heading 0.63
 (0.61), nearest 0.44 (0.44), oracle 0.99 (0.97); the PF needs Γ (n/a). Its reaches
