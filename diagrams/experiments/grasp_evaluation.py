@@ -81,23 +81,23 @@ success 0.38 with ``timing: estimate``). The positive margin absorbs the tracker
 
 **Measured** (``intentsim evaluate grasp`` on the default datasets, the defaults;
 success on all subjects, held-out subjects 8–9 in brackets). Paper world: PF 0.93
-(0.91), pf3d 0.92 (0.94), HMM 0.70 (0.69), heading 0.91 (0.94), nearest 0.84
-(0.81), oracle 1.00 (1.00). **The issue's target (PF >= 90 % of the oracle) is
-met**: 0.93 / 1.00 (training 0.93, held-out 0.91), median closing error +0.007 s.
-But one timing serves every estimator, and on the paper world every estimator but
-the HMM picks the right grip (the HMM has the wrong one at contact on 14 % of
-reaches, and 25 never close), so success is mostly the fit's: **the PF does not
-beat the heading baseline** (0.93 vs 0.91 overall, 0.91 vs 0.94 held out: a tie
-on 32 held-out reaches). Of the PF's 12 misses, 6 follow a grip switch (a
-confident early guess at a neighbour pre-shaped its grip; the 0.5 s pattern
-switch then delays the close past the window), 5 are late and 1 early with
-the right grip from the start. Timed by its own t_a (``timing: estimate,
-closing_margin: 0``) the PF gets 0.36: its t_a runs short by 0.3–0.5 s in the
-reach's last second. Before the minimum-jerk fit (``kinematic``, prefiltered palm) the table read PF 0.74, pf3d
-0.36, HMM 0.29, heading 0.73, nearest 0.41.
+(0.91), pf3d 0.92 (0.94), HMM 0.70 (0.69), heading 0.91 (0.94), nearest 0.84 (0.81),
+oracle 1.00 (1.00). **The issue's target (PF >= 90 % of the oracle) is met**: 0.93 /
+1.00 (training 0.93, held-out 0.91), median closing error +0.007 s. But one timing
+serves every estimator, and on the paper world every estimator but the HMM picks the
+right grip (the HMM has the wrong one at contact on 14 % of reaches, and 25 never
+close), so success is mostly the fit's: **the PF does not beat the heading baseline**
+(0.93 vs 0.91 overall, 0.91 vs 0.94 held out: a tie on 32 held-out reaches). Of the
+PF's 12 misses, 6 follow a grip switch (a confident early guess at a neighbour
+pre-shaped its grip; the 0.5 s pattern switch then delays the close past the window),
+5 are late and 1 early with the right grip from the start. Timed by its own t_a
+(``timing: estimate, closing_margin: 0``) the PF gets 0.36: its t_a runs short by
+0.3–0.5 s in the reach's last second. Before the minimum-jerk fit (``kinematic``,
+prefiltered palm) the table read PF 0.74, pf3d 0.36, HMM 0.29, heading 0.73, nearest
+0.41.
 Surround world (not tuned on): pf3d 0.65 (0.61), HMM 0.18 (0.06), heading 0.63
 (0.61), nearest 0.44 (0.44), oracle 0.99 (0.97); the PF needs Γ (n/a). Its reaches
-are faster and asymmetric (the speed peak before mid-reach), which the symmetric
+are faster and asymmetric (the speed peaks at 0.45 of the reach), which the symmetric
 minimum-jerk model does not fit as well, and the 12 cm gate (chosen on the paper
 world) starts the close late for the thin phone on fast reaches (gated at 0.12 m
 the oracle got 0.83 there). The gate and the timing were not re-chosen there (that
