@@ -65,6 +65,10 @@ below. Per frame (:func:`controller_step`):
   the deceleration is in the model; the stopping gap is fitted too, so no contact
   distance. No distance backstop (the fit of a hand at rest at the object says
   0). Like ``kinematic``, it times every estimator, those without a t_a too.
+  Beware the match: the paper world's simulated reaches *are* minimum-jerk
+  (:mod:`~intentsim.systems.prosthesis.reach_kinematics`), so there the model is
+  exact up to tracker noise and the path's bow; the surround world's asymmetric
+  profiles are not, and recorded human reaches will deviate more.
 
 In every mode the approach gate applies and a NaN ``time_to_arrive`` never
 closes. The controller keeps the palms of the last ``tau_window`` frames
