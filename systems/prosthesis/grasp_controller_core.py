@@ -249,33 +249,26 @@ def minimum_jerk_profile(phase):
     return phase**3 * (10.0 - 15.0 * phase + 6.0 * phase**2)
 
 
-def _fit_residuals(times, gaps, remaining, duration):
-    """For candidate (time to arrive, duration) pairs, the least-squares residual of
-    gap(t) = g_f + A (1 − s(φ(t))) with A > 0 (inf where A <= 0 or the model is flat
-    over the frames); g_f and A are solved in closed form for each pair."""
+def _linear_fits(times, gaps, remaining, duration):
+    """For candidate (time to arrive, duration) pairs, the least-squares fit of
+    gap(t) = g_f + A (1 − s(φ(t))) in closed form: (residual, g_f, A) arrays, the
+    residual inf where A <= 0 or the model is flat over the frames."""
     phase = np.clip(1.0 - (remaining[:, None] - times[None, :]) / duration[:, None], 0.0, 1.0)
     basis = 1.0 - minimum_jerk_profile(phase)
-    basis -= basis.mean(axis=1, keepdims=True)
+    basis_mean = basis.mean(axis=1)
+    basis = basis - basis_mean[:, None]
     centred = gaps - gaps.mean()
     spread = np.einsum("ij,ij->i", basis, basis)
     scale = basis @ centred / np.maximum(spread, 1e-300)
     residual = centred @ centred - scale * (basis @ centred)
-    return np.where((scale > 0) & (spread > 1e-12), residual, np.inf)
+    residual = np.where((scale > 0) & (spread > 1e-12), residual, np.inf)
+    return residual, gaps.mean() - scale * basis_mean, scale
 
 
 #: The coarse grid the minimum-jerk fit starts from: time to arrive (s) and duration
 #: (s, log-spaced).
 FIT_REMAINING = np.arange(0.0, 3.0 + 1e-9, 0.1)
 FIT_DURATIONS = np.geomspace(0.3, 8.0, 25)
-
-
-def _closed_form(times, gaps, remaining, duration):
-    """(g_f, A) of the least-squares fit at one (time to arrive, duration)."""
-    phase = np.clip(1.0 - (remaining - times) / duration, 0.0, 1.0)
-    basis = 1.0 - minimum_jerk_profile(phase)
-    centred = basis - basis.mean()
-    scale = float(centred @ (gaps - gaps.mean()) / max(float(centred @ centred), 1e-300))
-    return float(gaps.mean() - scale * basis.mean()), scale
 
 
 def minimum_jerk_time_to_arrive(palms, target, period: float) -> float:
@@ -302,7 +295,7 @@ def minimum_jerk_time_to_arrive(palms, target, period: float) -> float:
         return math.nan
     times, gaps = times[finite], gaps[finite]
     remaining, duration = (g.ravel() for g in np.meshgrid(FIT_REMAINING, FIT_DURATIONS))
-    residuals = _fit_residuals(times, gaps, remaining, duration)
+    residuals, offsets, scales = _linear_fits(times, gaps, remaining, duration)
     best = int(np.argmin(residuals))
     if not np.isfinite(residuals[best]):
         return math.nan  # the palm has not approached the target over the window
@@ -311,8 +304,7 @@ def minimum_jerk_time_to_arrive(palms, target, period: float) -> float:
         phase = np.clip(1.0 - (x[2] - times) / x[3], 0.0, 1.0)
         return x[0] + x[1] * (1.0 - minimum_jerk_profile(phase)) - gaps
 
-    start = [*_closed_form(times, gaps, remaining[best], duration[best]),
-             remaining[best], duration[best]]
+    start = [offsets[best], scales[best], remaining[best], duration[best]]
     lower, upper = [-np.inf, 0.0, 0.0, FIT_DURATIONS[0]], [np.inf, np.inf, 10.0, 20.0]
     start = np.clip(start, lower, upper)
     fit = optimize.least_squares(misfit, start, bounds=(lower, upper),
