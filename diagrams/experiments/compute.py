@@ -39,6 +39,7 @@ import contextlib
 import dataclasses
 import logging
 import sys
+import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 
@@ -328,6 +329,12 @@ class Engine:
 
     def _joblib(self, fn, shared, chunks):
         from joblib import Parallel, delayed
+
+        # loky retires a worker whose memory grew (Drake's caches do) and starts a new
+        # one; no task is lost (a task that dies raises TerminatedWorkerError), but its
+        # manager thread says so on every command's terminal. Not a result: hidden.
+        warnings.filterwarnings("ignore", message="A worker stopped while some jobs",
+                                category=UserWarning)
 
         tasks = [delayed(_call_indexed)(fn, shared, i, c) for i, c in enumerate(chunks)]
         try:
