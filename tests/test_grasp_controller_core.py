@@ -293,3 +293,11 @@ def test_fit_window_is_validated_and_sets_the_history():
     for bad in (9, 10.5, True):
         with pytest.raises(ValueError, match="fit_window"):
             core.GraspControllerParams(fit_window=bad).validate()
+
+
+def test_an_item_wider_than_the_hand_opens_is_a_clear_error():
+    wide = make_scene(["crate", "card"], [[-0.1, 0.0, -0.1], [0.1, 0.0, -0.1]],
+                      grasps=["power", "lateral"], widths=[0.12, 0.01])
+    with pytest.raises(ValueError, match=r"'crate' is 0.120 m wide.*max_aperture 0.100"):
+        core.GraspPlan.of(wide, HAND)
+    assert core.GraspPlan.of(wide, dataclasses.replace(HAND, max_aperture=0.15)).widths[0] == 0.12

@@ -203,8 +203,13 @@ class GraspPlan:
     @classmethod
     def of(cls, scene: Scene, hand_params: hand.HandParams,
            tolerance: float = CLOSED_TOLERANCE, period: float = 1.0 / 30.0) -> GraspPlan:
-        widths = np.minimum(np.asarray(scene.item_widths, dtype=float),
-                            hand_params.max_aperture)
+        widths = np.asarray(scene.item_widths, dtype=float)
+        for name, width in zip(scene.item_names, widths, strict=True):
+            if width > hand_params.max_aperture:
+                raise ValueError(
+                    f"item {name!r} is {width:.3f} m wide, more than the hand opens "
+                    f"(hand.max_aperture {hand_params.max_aperture:.3f} m): it cannot be "
+                    "grasped; narrow the item or open the hand wider")
         leads = np.array([hand.time_to_reach(hand_params.max_aperture, w, tolerance,
                                              hand_params) for w in widths])
         return cls(scene.item_grasp_indices, widths, np.asarray(scene.item_positions, float),
