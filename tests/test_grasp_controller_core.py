@@ -301,3 +301,12 @@ def test_an_item_wider_than_the_hand_opens_is_a_clear_error():
     with pytest.raises(ValueError, match=r"'crate' is 0.120 m wide.*max_aperture 0.100"):
         core.GraspPlan.of(wide, HAND)
     assert core.GraspPlan.of(wide, dataclasses.replace(HAND, max_aperture=0.15)).widths[0] == 0.12
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.lists(st.one_of(st.floats(-1.0, 1.0), st.just(math.nan), st.just(math.inf)),
+                         min_size=3, max_size=3), min_size=0, max_size=40))
+def test_minimum_jerk_fit_of_any_palms_is_nan_or_a_time_within_bounds(palms):
+    value = core.minimum_jerk_time_to_arrive(np.array(palms, dtype=float).reshape(-1, 3),
+                                             [0.0, 0.0, 0.0], 1 / 30)
+    assert math.isnan(value) or 0.0 <= value <= 10.0
