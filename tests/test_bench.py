@@ -20,6 +20,7 @@ def fake_results():
         "hmm_online_speedup": {"100": 33.0, "1000": 330.0, "10000": 3300.0},
         "rtf_prosthesis": 20.0, "rtf_prosthesis_recording": 5.0, "rtf_teleop": 36.0,
         "rtf_teleop_recording": 30.0, "eval160_wall_s": {"1": 20.0, "2": 11.0},
+        "grasp_fit_ms": 2.5, "grasp_fit_frame_headroom": 13.3, "grasp_fit_window": 90,
     }
 
 
@@ -35,7 +36,8 @@ def test_table_has_every_case():
         assert needle in text
     # the printed values are the results' own, and the ratios are computed from them
     for needle in ("0.400 ms", "83x headroom", "30.0 us vs 100.00 ms", "3300x",
-                   "36.0x real time", "20.0 s (1) / 11.0 s (2)", "1.82x with 2 workers"):
+                   "36.0x real time", "20.0 s (1) / 11.0 s (2)", "1.82x with 2 workers",
+                   "grasp minimum-jerk fit, 90 frames", "2.500 ms", "13x headroom"):
         assert needle in text, needle
     json.dumps(fake_results(), default=bench_command._jsonable)
 

@@ -7,7 +7,8 @@ ratios, and no timing is ever asserted in the test suite):
 1. particle-filter time step at the paper's M = 100, N = 10, and its headroom
    on the 33 ms camera frame; cost per particle-iteration at M = 1k, 10k, 100k;
    the plane-free filter's (pf3d) step at M = 100, N = 10 on the six-object
-   surround scene (target <= 1 ms);
+   surround scene (target <= 1 ms); the grasp controller's minimum-jerk fit of a
+   90-frame palm window (the default timing, run on every frame inside the gate);
 2. online HMM scoring: one incremental forward step of the 4-class bank against
    hmmlearn's ``score`` of the whole prefix, at lengths 100, 1,000, 10,000;
 3. real-time factors: one reach of the prosthesis diagram (PF, no Meshcat), one
@@ -43,6 +44,7 @@ from intentsim.diagrams.prosthesis import build_prosthesis_diagram, simulate_pro
 from intentsim.diagrams.teleop import build_teleop_diagram, simulate_teleop
 from intentsim.models import model_path
 from intentsim.systems.prosthesis import fir_prefilter_core as fir
+from intentsim.systems.prosthesis import grasp_controller_core as controller_core
 from intentsim.systems.prosthesis import item_hmm_bank as hb
 from intentsim.systems.prosthesis.hmm_features import batch_features
 from intentsim.systems.prosthesis.particle_filter_3d_core import (
@@ -129,6 +131,26 @@ def bench_particle_filter_3d(quick: bool) -> dict:
     step = statistics.median(samples)
     return {"pf3d_step_ms": step * 1e3, "pf3d_frame_headroom": (1.0 / 30.0) / step,
             "pf3d_num_items": int(dataset.scene.num_items)}
+
+
+def bench_grasp_fit(quick: bool) -> dict:
+    """Per-frame time of the grasp controller's minimum-jerk fit over the default window
+    of measured palms, on the frames of the reach's last second (where the approach
+    gate lets it run), toward the intended item."""
+    dataset = _reach()
+    window = controller_core.GraspControllerParams().fit_window
+    samples = []
+    for r in range(dataset.num_reaches if not quick else 1):
+        t, z = dataset.reach(r)
+        target = dataset.scene.item_positions[int(dataset.label[r])]
+        for k in np.flatnonzero(dataset.t_arrive[r] - t <= 1.0):
+            palms = z[max(0, k - window + 1):k + 1]
+            start = time.perf_counter()
+            controller_core.minimum_jerk_time_to_arrive(palms, target, t[1] - t[0])
+            samples.append(time.perf_counter() - start)
+    step = statistics.median(samples)
+    return {"grasp_fit_ms": step * 1e3, "grasp_fit_frame_headroom": (1.0 / 30.0) / step,
+            "grasp_fit_window": int(window)}
 
 
 def bench_hmm(quick: bool) -> dict:
@@ -252,6 +274,8 @@ def run_all(quick: bool, progress=print) -> dict:
     results.update(bench_particle_filter(quick))
     progress("plane-free particle filter ...")
     results.update(bench_particle_filter_3d(quick))
+    progress("grasp controller's minimum-jerk fit ...")
+    results.update(bench_grasp_fit(quick))
     progress("online HMM ...")
     results.update(bench_hmm(quick))
     progress("real-time factors ...")
@@ -276,6 +300,10 @@ def format_results(r: dict) -> str:
         rows.append((f"pf3d step, M=100 N=10 K={r['pf3d_num_items']}",
                      f"{r['pf3d_step_ms']:.3f} ms",
                      f"{r['pf3d_frame_headroom']:.0f}x headroom on a 33 ms frame"))
+    if "grasp_fit_ms" in r:  # results of a run before the fit existed lack it
+        rows.append((f"grasp minimum-jerk fit, {r['grasp_fit_window']} frames",
+                     f"{r['grasp_fit_ms']:.3f} ms",
+                     f"{r['grasp_fit_frame_headroom']:.0f}x headroom on a 33 ms frame"))
     for n, v in r["hmm_online"].items():
         rows.append((f"HMM online step vs rescoring, length {int(n):,}",
                      f"{v['online_step_us']:.1f} us vs {v['rescore_prefix_ms']:.2f} ms",
