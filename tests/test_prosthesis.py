@@ -112,3 +112,20 @@ def test_no_controller_is_the_default_and_builds_no_hand():
     built = pd.build_prosthesis_diagram(ps.ProsthesisScenario())
     assert isinstance(built.scenario.controller, ps.NoController)
     assert built.hand is None and not built.diagram.HasOutputPort("grip")
+
+
+def test_closed_loop_with_the_pf_and_the_default_controller_grasps_on_time():
+    """The shipped loop end to end: tracker -> prefilter -> PF -> GraspController (its
+    defaults: the minimum-jerk timing on the tracker's palm) -> ProstheticHand."""
+    from intentsim.diagrams import prosthesis as pd
+    from intentsim.diagrams.experiments import grasp_evaluation as grasp
+
+    scenario = ps.load_prosthesis_scenario(text="controller: !GraspController {}\n")
+    built = pd.build_prosthesis_diagram(scenario)
+    assert built.controller.params.timing == "minimum_jerk"
+    run = pd.simulate_prosthesis(built, end_time=built.end_time + 0.3)
+    item = int(run["intended_item"][0])
+    t_arrive = run.times[0] + run["true_time_to_arrive"][0]
+    score = grasp.reach_scores(run.times, run["grip"], run["aperture"], t_arrive, item,
+                               built.scene)
+    assert score["right_grip"] and score["success"], score
