@@ -273,7 +273,7 @@ def build_prosthesis_diagram(scenario: ps.ProsthesisScenario, *, scene: Scene | 
     controller = hand = None
     if isinstance(scenario.controller, ps.GraspController):
         controller, hand = _add_grasp_loop(builder, scenario.controller, scene, period,
-                                           estimator, (measured, valid), log,
+                                           estimator, measured, valid, log,
                                            oracle=isinstance(scenario.estimator, ps.Oracle))
 
     if meshcat is not None:
@@ -286,9 +286,9 @@ def build_prosthesis_diagram(scenario: ps.ProsthesisScenario, *, scene: Scene | 
 
 
 def _add_grasp_loop(builder, config: ps.GraspController, scene: Scene, period: float,
-                    estimator, palm, log, oracle: bool = False):
-    """Estimator -> GraspController -> ProstheticHand; exports and logs the hand.
-    ``palm``: the (position, validity) output ports the controller reads. With
+                    estimator, palm, palm_valid, log, oracle: bool = False):
+    """Estimator -> GraspController -> ProstheticHand; exports and logs the hand; the
+    controller reads the ``palm`` and ``palm_valid`` output ports. With
     the ``oracle`` estimator the controller has ``timing: estimate`` and no margin
     (``GraspControllerParams.timed_by_estimate``): the oracle stays the upper bound."""
     params = GraspControllerParams(**{f.name: getattr(config, f.name)
@@ -301,8 +301,8 @@ def _add_grasp_loop(builder, config: ps.GraspController, scene: Scene, period: f
                                                          offset=HAND_OFFSET))
     for name in ("item_probabilities", "predicted_item", "time_to_arrive"):
         builder.Connect(estimator.GetOutputPort(name), controller.GetInputPort(name))
-    builder.Connect(palm[0], controller.GetInputPort("palm_position"))
-    builder.Connect(palm[1], controller.GetInputPort("palm_valid"))
+    builder.Connect(palm, controller.GetInputPort("palm_position"))
+    builder.Connect(palm_valid, controller.GetInputPort("palm_valid"))
     for name in ("grip_command", "aperture_command"):
         builder.Connect(controller.GetOutputPort(name), hand.GetInputPort(name))
         builder.ExportOutput(controller.GetOutputPort(name), name)

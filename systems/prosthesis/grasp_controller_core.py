@@ -341,8 +341,8 @@ def is_due(item: int, time_to_arrive: float, palm, plan: GraspPlan,
     which fails the gate (unless there is none, ``.inf``) and the fallback."""
     if not math.isfinite(time_to_arrive):
         return False
-    seen = np.asarray([palm, *palms][::-1], dtype=float).reshape(-1, 3)
-    seen = seen[np.all(np.isfinite(seen), axis=1)]
+    seen = np.asarray(palms if len(palms) else [palm], dtype=float).reshape(-1, 3)[::-1]
+    seen = seen[np.all(np.isfinite(seen), axis=1)]  # newest first
     distance = (float(np.linalg.norm(seen[0] - plan.positions[item])) if len(seen)
                 else math.nan)
     if not (distance <= params.approach_distance or params.approach_distance == math.inf):
