@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from intentsim.systems.prosthesis import grasp_controller_core as core
 from intentsim.systems.prosthesis import prosthetic_hand_core as hand
+from intentsim.systems.prosthesis.reach_kinematics import minimum_jerk_progress
 from intentsim.systems.prosthesis.scene import make_scene
 
 SCENE = make_scene(["cup", "card"], [[-0.1, 0.0, -0.1], [0.1, 0.0, -0.1]],
@@ -224,8 +225,8 @@ def test_kinematic_backstop_closes_a_hand_at_rest_by_the_object():
 
 # -- the minimum-jerk timing ------------------------------------------------------
 
-def test_minimum_jerk_profile_hand_values():
-    s = core.minimum_jerk_profile(np.array([0.0, 0.25, 0.5, 1.0]))
+def test_minimum_jerk_progress_hand_values():
+    s = minimum_jerk_progress(np.array([0.0, 0.25, 0.5, 1.0]))
     # 0.25^3 (10 - 3.75 + 0.375) = 0.015625 * 6.625
     np.testing.assert_allclose(s, [0.0, 0.103515625, 0.5, 1.0])
 
@@ -236,7 +237,7 @@ def minimum_jerk_palms(onset, duration, standoff, amplitude, frames, period=1 / 
     short of it, from rest (``amplitude`` farther) at time ``onset``."""
     times = np.arange(frames) * period
     phase = np.clip((times - onset) / duration, 0.0, 1.0)
-    gap = standoff + amplitude * (1.0 - core.minimum_jerk_profile(phase))
+    gap = standoff + amplitude * (1.0 - minimum_jerk_progress(phase))
     return gap[:, None] * np.asarray(direction)
 
 

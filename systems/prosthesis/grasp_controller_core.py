@@ -89,6 +89,7 @@ import numpy as np
 from scipy import optimize
 
 from intentsim.systems.prosthesis import prosthetic_hand_core as hand
+from intentsim.systems.prosthesis.reach_kinematics import minimum_jerk_progress
 from intentsim.systems.prosthesis.scene import Scene
 
 #: The hand is closed on an object when its aperture is within this of the object's
@@ -249,17 +250,12 @@ def time_to_contact(palms, target, period: float, contact_distance: float = 0.0)
     return max(gap_mean - slope * t_mean, 0.0) / -slope
 
 
-def minimum_jerk_profile(phase):
-    """Flash & Hogan's minimum-jerk progress s(φ) = 10φ³ − 15φ⁴ + 6φ⁵ (φ in [0, 1])."""
-    return phase**3 * (10.0 - 15.0 * phase + 6.0 * phase**2)
-
-
 def _linear_fits(times, gaps, remaining, duration):
     """For candidate (time to arrive, duration) pairs, the least-squares fit of
     gap(t) = g_f + A (1 − s(φ(t))) in closed form: (residual, g_f, A) arrays, the
     residual inf where A <= 0 or the model is flat over the frames."""
     phase = np.clip(1.0 - (remaining[:, None] - times[None, :]) / duration[:, None], 0.0, 1.0)
-    basis = 1.0 - minimum_jerk_profile(phase)
+    basis = 1.0 - minimum_jerk_progress(phase)
     basis_mean = basis.mean(axis=1)
     basis = basis - basis_mean[:, None]
     centred = gaps - gaps.mean()
@@ -307,7 +303,7 @@ def minimum_jerk_time_to_arrive(palms, target, period: float) -> float:
 
     def misfit(x):
         phase = np.clip(1.0 - (x[2] - times) / x[3], 0.0, 1.0)
-        return x[0] + x[1] * (1.0 - minimum_jerk_profile(phase)) - gaps
+        return x[0] + x[1] * (1.0 - minimum_jerk_progress(phase)) - gaps
 
     start = [offsets[best], scales[best], remaining[best], duration[best]]
     lower, upper = [-np.inf, 0.0, 0.0, FIT_DURATIONS[0]], [np.inf, np.inf, 10.0, 20.0]

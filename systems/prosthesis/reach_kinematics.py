@@ -305,11 +305,16 @@ def end_time(plan: np.ndarray) -> float:
     return arrival_time(plan) + float(plan[PLAN_DWELL] + plan[PLAN_RETRACT_DURATION])
 
 
+def minimum_jerk_progress(tau):
+    """Flash & Hogan's minimum-jerk progress s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ (τ clipped to [0, 1])."""
+    tau = np.clip(tau, 0.0, 1.0)
+    return tau**3 * (10 - 15 * tau + 6 * tau**2)
+
+
 def _min_jerk(tau: np.ndarray):
     tau = np.clip(tau, 0.0, 1.0)
-    s = tau**3 * (10 - 15 * tau + 6 * tau**2)
     ds = 30 * tau**2 * (1 - tau) ** 2  # ds/dτ
-    return s, ds
+    return minimum_jerk_progress(tau), ds
 
 
 def progress(tau, peak: float = 0.5):
