@@ -3,7 +3,9 @@
 import argparse
 import math
 import operator
+import subprocess
 import sys
+import time
 
 import pytest
 
@@ -163,13 +165,45 @@ def test_evaluation_reaches_on_a_cluster_equal_the_local_runs(client, tmp_path):
         np.testing.assert_array_equal(a["probabilities"], b["probabilities"])
 
 
-def test_an_existing_scheduler_by_address(client, capsys):
+@pytest.fixture(scope="module")
+def scheduler(tmp_path_factory):
+    """A scheduler and two single-thread workers in their own processes, as a user's
+    ``--cluster ADDRESS`` finds them. (A second Client to a scheduler whose LocalCluster
+    and Client live in this process races in distributed's comms: about 1 call in 20
+    failed inside tornado, with no intentsim code on the stack.)"""
+    file = tmp_path_factory.mktemp("dask") / "scheduler.json"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
+                               "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                               "--scheduler-file", str(file)], **quiet)]
+    try:
+        deadline = time.monotonic() + 60
+        while not file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker",
+                                       "--nworkers", "2", "--nthreads", "1", "--no-dashboard",
+                                       "--scheduler-file", str(file)], **quiet))
+        with distributed.Client(scheduler_file=str(file), timeout="30s") as c:
+            c.wait_for_workers(2, timeout=60)
+            address = c.scheduler.address
+        yield address, file
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+            proc.wait(timeout=30)
+
+
+@pytest.mark.parametrize("by", ["address", "file"])
+def test_an_existing_scheduler(scheduler, by, capsys):
+    address, file = scheduler
     said = []
-    with compute.Engine(cluster=client.scheduler.address, log=said.append) as engine:
+    with compute.Engine(cluster=address if by == "address" else str(file),
+                        log=said.append) as engine:
         assert engine.map(pow, ITEMS) == EXPECTED
         assert engine.workers == 2
-    assert said and client.scheduler.address in said[0] and "2 workers" in said[0]
-    assert client.status == "running"  # the scheduler and its workers are not ours to stop
+    assert said and address in said[0] and "2 workers" in said[0]
+    with distributed.Client(address, timeout="30s") as c:  # not ours to stop
+        assert len(c.scheduler_info(n_workers=-1)["workers"]) == 2
     assert cli.main(["evaluate", "prosthesis", "--estimator", "nearest", "--cluster",
                      "tcp://127.0.0.1:1"]) == 2
     err = capsys.readouterr().err.strip()

@@ -81,6 +81,11 @@ def _with_shipped_grasps(dataset, world: str, path):
     return dataclasses.replace(dataset, scene=shipped, scene_yaml=shipped.to_yaml())
 
 
+def _check_reach(reach: int, num_reaches: int) -> None:
+    if not 0 <= reach < num_reaches:
+        raise ValueError(f"--reach {reach}: the dataset has reaches 0..{num_reaches - 1}")
+
+
 def run(args: argparse.Namespace) -> int:
     methods = grasp.parse_methods(args.estimator)
     engine = compute.from_args(args)
@@ -95,10 +100,10 @@ def run(args: argparse.Namespace) -> int:
         dataset = _with_shipped_grasps(dataset, world, args.dataset)
     else:
         world = SCENES[args.scene]
+        spec = WORLDS[world]  # checked before minutes of simulation, not after
+        _check_reach(args.reach, spec.num_subjects * spec.reaches_per_subject)
         dataset = generate_prosthesis_dataset(world=world, seed=0, progress=True)
-    if not 0 <= args.reach < dataset.num_reaches:
-        raise ValueError(f"--reach {args.reach}: the dataset has reaches "
-                         f"0..{dataset.num_reaches - 1}")
+    _check_reach(args.reach, dataset.num_reaches)
     with engine:
         result, runs = grasp.evaluate(dataset, scenario, methods, world=world,
                                       folds=args.folds, seed=args.seed, jobs=engine.jobs,
