@@ -1,9 +1,15 @@
 """Shared fixtures."""
 
 import pytest
+from hypothesis import settings
 
 from intentsim.models import model_path
 from intentsim.systems.prosthesis.scene import load_scene
+
+# Invariants are checked, never timed: a slow CI machine (or the first call of a
+# cold import) must not turn a property test into a deadline failure.
+settings.register_profile("intentsim", deadline=None)
+settings.load_profile("intentsim")
 
 
 @pytest.fixture(scope="session")
