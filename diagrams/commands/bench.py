@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
 from intentsim.diagrams.experiments.bench import format_results, run_all
 
 
@@ -18,11 +19,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_file(args.json, "--json")
     results = run_all(args.quick)
     print(format_results(results))
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=2, default=_jsonable))
+        make_parent(args.json).write_text(json.dumps(results, indent=2, default=_jsonable))
         print(f"wrote {args.json}")
     return 0
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
 from intentsim.diagrams.experiments.reach_csv import write_reach_csv
 from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset
 
@@ -27,8 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_file(args.csv, "--csv")
     dataset = load_reach_dataset(args.dataset)
-    rows = write_reach_csv(dataset, args.csv)
+    rows = write_reach_csv(dataset, make_parent(args.csv))
     note = "; true_position not exported" if dataset.true_position is not None else ""
     print(f"wrote {args.csv}: {rows} rows, {dataset.num_reaches} reaches, items "
           f"{', '.join(f'{k}={n}' for k, n in enumerate(dataset.scene.item_names))}{note}")

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
 from intentsim.diagrams.experiments.reach_csv import read_reach_csv
 from intentsim.diagrams.prosthesis_scenario import resolve_scene
 
@@ -33,9 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_file(args.out, "--out")
     scene = resolve_scene(args.scene)
     dataset = read_reach_csv(args.csv, scene)
-    dataset.save(args.out)
+    dataset.save(make_parent(args.out))
     dropped = int((~np.isfinite(dataset.z).all(axis=1)).sum())
     print(f"wrote {args.out}: {dataset.num_reaches} reaches from "
           f"{np.unique(dataset.subject).size} subjects, {dataset.t.size} frames "

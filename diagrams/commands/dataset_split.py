@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
 from intentsim.systems.prosthesis.reach_dataset import ReachDataset, load_reach_dataset
 
 _ITEM = re.compile(r"(\d+)(?:-(\d+))?")
@@ -103,13 +104,15 @@ def run(args: argparse.Namespace) -> int:
     for a, b in (("--train", "--test"), ("D.npz", "--train"), ("D.npz", "--test")):
         if resolved[a] == resolved[b]:
             raise ValueError(f"{a} and {b} are the same file ({paths[b]})")
+    check_output_file(args.train, "--train")
+    check_output_file(args.test, "--test")
     option = "--test-subjects" if args.test_subjects is not None else "--train-subjects"
     listed = parse_subjects(args.test_subjects if args.test_subjects is not None
                             else args.train_subjects, option)
     dataset = load_reach_dataset(args.dataset)
     first, second = split_by_subjects(dataset, listed, str(args.dataset), option)
     train, test = (first, second) if option == "--test-subjects" else (second, first)
-    train.save(args.train)
-    test.save(args.test)
+    train.save(make_parent(args.train))
+    test.save(make_parent(args.test))
     print(f"wrote {args.train} ({_side(train)}) and {args.test} ({_side(test)})")
     return 0

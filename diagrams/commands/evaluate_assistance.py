@@ -11,6 +11,11 @@ from pathlib import Path
 
 from intentsim.diagrams import teleop_scenario as ts
 from intentsim.diagrams.commands.evaluate_teleop import _finite
+from intentsim.diagrams.commands.output_paths import (
+    check_output_dir,
+    check_output_file,
+    make_parent,
+)
 from intentsim.diagrams.experiments import compute
 from intentsim.diagrams.experiments.assistance_evaluation import (
     CONDITIONS,
@@ -87,8 +92,8 @@ def format_table(report: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     engine = compute.from_args(args)
     scenario = load_cli_scenario(str(args.scenario) if args.scenario else None)
-    if args.json is not None and not args.json.parent.is_dir():
-        raise ValueError(f"--json: no directory {args.json.parent}")
+    check_output_file(args.json, "--json")
+    check_output_dir(args.figures, "--figures")
     assistance = (scenario.assistance if isinstance(scenario.assistance, ts.PhaseAssistance)
                   else DEFAULT_ASSISTANCE)
     with engine:
@@ -97,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
                                      cluster=engine)
     print(format_table(report))
     if args.json is not None:  # strict JSON: a number that is not one is null
-        args.json.write_text(json.dumps(_finite(report), indent=2, allow_nan=False) + "\n")
+        text = json.dumps(_finite(report), indent=2, allow_nan=False)
+        make_parent(args.json).write_text(text + "\n")
         print(f"wrote {args.json}")
     return 0

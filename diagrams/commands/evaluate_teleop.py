@@ -7,6 +7,11 @@ import json
 import math
 from pathlib import Path
 
+from intentsim.diagrams.commands.output_paths import (
+    check_output_dir,
+    check_output_file,
+    make_parent,
+)
 from intentsim.diagrams.experiments import compute
 from intentsim.diagrams.experiments.teleop_evaluation import evaluate
 from intentsim.diagrams.experiments.teleop_hmm_recording import load_cli_scenario
@@ -35,8 +40,8 @@ def _finite(value):
 def run(args: argparse.Namespace) -> int:
     engine = compute.from_args(args)
     scenario = load_cli_scenario(str(args.scenario) if args.scenario else None)
-    if args.json is not None and not args.json.parent.is_dir():
-        raise ValueError(f"--json: no directory {args.json.parent}")
+    check_output_file(args.json, "--json")
+    check_output_dir(args.figures, "--figures")
     for flag, path in (("--model", args.model), ("--motion-model", args.motion_model)):
         if path:  # a bad file fails now, not after the offline training
             try:
@@ -54,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
         value = report[key]
         print(f"{key:40s} " + (f"{value:.3f}" if math.isfinite(value) else "-"))
     if args.json is not None:  # strict JSON: a number that is not one is null
-        args.json.write_text(json.dumps(_finite(report), indent=2, allow_nan=False) + "\n")
+        text = json.dumps(_finite(report), indent=2, allow_nan=False)
+        make_parent(args.json).write_text(text + "\n")
         print(f"wrote {args.json}")
     return 0

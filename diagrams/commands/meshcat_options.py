@@ -7,6 +7,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from intentsim.diagrams import meshcat_playback
+from intentsim.diagrams.commands.output_paths import check_output_file
 
 
 def _seconds(text: str) -> float:
@@ -29,8 +30,7 @@ def check(args: argparse.Namespace) -> None:
     """Bad combinations fail before anything is built."""
     if args.hold is not None and not args.realtime:
         raise ValueError("--hold keeps a live Meshcat open: it needs --realtime")
-    if args.html is not None and args.html.is_dir():
-        raise ValueError(f"--html {args.html}: is a directory")
+    check_output_file(args.html, "--html")
 
 
 def wants_meshcat(args: argparse.Namespace) -> bool:

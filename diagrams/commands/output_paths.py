@@ -18,6 +18,12 @@ def check_output_file(path: Path | None, flag: str) -> None:
         raise ValueError(f"{flag} {path}: {parent} is not a directory")
 
 
+def make_parent(path: Path) -> Path:
+    """``path``, its folder made (the one :func:`check_output_file` allowed)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
 def check_output_dir(path: Path | None, flag: str) -> None:
     """A folder ``flag`` may fill: it does not exist yet, or it is a folder."""
     if path is not None and path.exists() and not path.is_dir():

@@ -22,6 +22,11 @@ import dataclasses
 import time
 from pathlib import Path
 
+from intentsim.diagrams.commands.output_paths import (
+    check_output_dir,
+    check_output_file,
+    make_parent,
+)
 from intentsim.diagrams.experiments import compute
 from intentsim.diagrams.experiments.folds import CV_MODES, make_folds
 from intentsim.diagrams.experiments.prosthesis_hmm_cv import ReachData
@@ -67,6 +72,10 @@ def run(args: argparse.Namespace) -> int:
     if args.folds < 2:
         raise ValueError("--folds must be >= 2")
     engine = compute.from_args(args)
+    for path, flag in ((args.out, "--out"), (args.json, "--json")):
+        check_output_file(path, flag)
+    for path, flag in ((args.checkpoint, "--checkpoint"), (args.figures, "--figures")):
+        check_output_dir(path, flag)
     warmup = as_int(args.warmup, "--warmup", minimum=0)
     grid = GRIDS[args.grid]
     if args.restarts is not None:
@@ -101,13 +110,11 @@ def run(args: argparse.Namespace) -> int:
         "cv_folds": chosen["folds"],
     })
     bank = bank.with_training(training)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    bank.save(args.out)
+    bank.save(make_parent(args.out))
     print(f"wrote {args.out} (grid {time.perf_counter() - start:.0f} s wall, "
           f"{sum(c['seconds'] for c in cells) / 3600:.3f} core-hours in cells)")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        write_json(args.json, {"grid": grid.name, "cv": args.cv, "warmup": warmup,
+        write_json(make_parent(args.json), {"grid": grid.name, "cv": args.cv, "warmup": warmup,
                                "cells": cells, "selected": chosen})
         print(f"wrote {args.json}")
     return 0

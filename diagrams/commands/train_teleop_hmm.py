@@ -12,6 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
+from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
 from intentsim.diagrams.experiments import compute
 from intentsim.diagrams.experiments.teleop_hmm_cv import FOLDS, train
 from intentsim.diagrams.experiments.teleop_hmm_recording import (
@@ -37,14 +38,14 @@ def run(args: argparse.Namespace) -> int:
     engine = compute.from_args(args)
     scenario = load_cli_scenario(args.scenario, args.motion_only)
     out = Path(args.out)
-    if not out.parent.is_dir():
-        raise ValueError(f"--out: no directory {out.parent}")
+    json_path = Path(args.json) if args.json else out.with_suffix(".json")
+    check_output_file(out, "--out")
+    check_output_file(json_path, "--json")
     with engine:
         bank, report, _ = train(scenario, per_phase=args.sequences,
                                 progress=lambda m: print(m, flush=True), cluster=engine)
-    bank.save(out)
-    json_path = Path(args.json) if args.json else out.with_suffix(".json")
-    json_path.write_text(json.dumps(report, indent=2) + "\n")
+    bank.save(make_parent(out))
+    make_parent(json_path).write_text(json.dumps(report, indent=2) + "\n")
     for n, cell in report["cross_validation"].items():
         ranks = [c["transition_rank"] for c in cell["folds"]]
         print(f"{n} states: CV accuracy {cell['mean_accuracy']:.3f}, full rank "
