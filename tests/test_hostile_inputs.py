@@ -312,3 +312,14 @@ def test_hostile_input_is_one_line_and_exit_2(files, capsys, name, argv, needle)
     assert "Traceback" not in err
     left = [o for o in OUTPUTS if (files["dir"] / o).exists()]
     assert left == [], f"{name} left {left}"
+
+
+def test_a_missing_output_folder_is_made(files, tmp_path):
+    """Outputs may go into folders that do not exist yet (made after the work, where
+    the checks before it allowed them), never over a file or into one."""
+    csv = tmp_path / "new" / "deeper" / "out.csv"
+    train, test = tmp_path / "split" / "a.npz", tmp_path / "split" / "b" / "c.npz"
+    assert cli.main(["dataset", "export", str(files["good.npz"]), "--csv", str(csv)]) == 0
+    assert cli.main(["dataset", "split", str(files["good.npz"]), "--test-subjects", "1",
+                     "--train", str(train), "--test", str(test)]) == 0
+    assert csv.is_file() and train.is_file() and test.is_file()

@@ -114,7 +114,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {args.out} (grid {time.perf_counter() - start:.0f} s wall, "
           f"{sum(c['seconds'] for c in cells) / 3600:.3f} core-hours in cells)")
     if args.json:
-        write_json(make_parent(args.json), {"grid": grid.name, "cv": args.cv, "warmup": warmup,
-                               "cells": cells, "selected": chosen})
+        write_json(make_parent(args.json), {"grid": grid.name, "cv": args.cv,
+                                            "warmup": warmup, "cells": cells,
+                                            "selected": chosen})
         print(f"wrote {args.json}")
     return 0
