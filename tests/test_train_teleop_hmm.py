@@ -7,11 +7,12 @@ from intentsim.systems.teleop.phase_hmm_bank import load_phase_bank
 def test_train_command(tmp_path):
     scenario = tmp_path / "s.yaml"
     scenario.write_text("duration: 20.0\n")
-    out = tmp_path / "m.npz"
+    out = tmp_path / "new" / "m.npz"  # a folder that does not exist yet is made
     assert main(["train", "teleop-hmm", "--out", str(out), "--scenario", str(scenario),
                  "--sequences", "3"]) == 0
     bank = load_phase_bank(out)
     assert bank.classes == ("transport", "positioning") and bank.n_features == 256
-    report = (tmp_path / "m.json").read_text()
+    report = (tmp_path / "new" / "m.json").read_text()
     assert '"selected_states"' in report
-    assert main(["train", "teleop-hmm", "--out", str(tmp_path / "no" / "m.npz")]) == 2
+    # a file where the folder should be: refused before any training
+    assert main(["train", "teleop-hmm", "--out", str(out / "m.npz")]) == 2
