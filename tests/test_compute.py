@@ -1,6 +1,7 @@
 """Tests of the execution engine: joblib and Dask maps, progress, errors, the CLI flags."""
 
 import argparse
+import json
 import math
 import operator
 import subprocess
@@ -168,42 +169,60 @@ def test_evaluation_reaches_on_a_cluster_equal_the_local_runs(client, tmp_path):
 @pytest.fixture(scope="module")
 def scheduler(tmp_path_factory):
     """A scheduler and two single-thread workers in their own processes, as a user's
-    ``--cluster ADDRESS`` finds them. (A second Client to a scheduler whose LocalCluster
-    and Client live in this process races in distributed's comms: about 1 call in 20
-    failed inside tornado, with no intentsim code on the stack.)"""
+    ``--cluster ADDRESS`` finds them."""
     file = tmp_path_factory.mktemp("dask") / "scheduler.json"
     quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
     procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
                                "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                                "--scheduler-file", str(file)], **quiet)]
     try:
-        deadline = time.monotonic() + 60
-        while not file.is_file() and time.monotonic() < deadline:
-            time.sleep(0.1)
+        address, deadline = None, time.monotonic() + 60
+        while address is None and time.monotonic() < deadline:
+            try:  # the scheduler writes the file once it listens
+                address = json.loads(file.read_text())["address"]
+            except (OSError, ValueError, KeyError):
+                time.sleep(0.1)
+        assert address, "the scheduler did not start"
         procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker",
                                        "--nworkers", "2", "--nthreads", "1", "--no-dashboard",
                                        "--scheduler-file", str(file)], **quiet))
-        with distributed.Client(scheduler_file=str(file), timeout="30s") as c:
-            c.wait_for_workers(2, timeout=60)
-            address = c.scheduler.address
-        yield address, file
+        yield address, file, procs
     finally:
         for proc in reversed(procs):
             proc.terminate()
             proc.wait(timeout=30)
 
 
+#: The Engine on an existing scheduler, in a process of its own as in a user's command:
+#: one Client per process. (With a second Client in one process -- this module's
+#: LocalCluster fixture is one -- distributed 2026.11's comms race: about 1 run in 10
+#: failed inside tornado's IOStream, no intentsim code on the stack.)
+_ENGINE_ON = """
+import sys
+from intentsim.diagrams.experiments import compute
+said = []
+with compute.Engine(cluster=sys.argv[1], log=said.append) as engine:
+    engine.client.wait_for_workers(2, timeout=60)
+    assert engine.map(pow, [(i, 3) for i in range(11)]) == [i ** 3 for i in range(11)]
+    print(engine.workers, engine.describe())
+print(said[0])
+"""
+
+
 @pytest.mark.parametrize("by", ["address", "file"])
-def test_an_existing_scheduler(scheduler, by, capsys):
-    address, file = scheduler
-    said = []
-    with compute.Engine(cluster=address if by == "address" else str(file),
-                        log=said.append) as engine:
-        assert engine.map(pow, ITEMS) == EXPECTED
-        assert engine.workers == 2
-    assert said and address in said[0] and "2 workers" in said[0]
-    with distributed.Client(address, timeout="30s") as c:  # not ours to stop
-        assert len(c.scheduler_info(n_workers=-1)["workers"]) == 2
+def test_an_existing_scheduler(scheduler, by):
+    address, file, procs = scheduler
+    ran = subprocess.run([sys.executable, "-c", _ENGINE_ON,
+                          address if by == "address" else str(file)],
+                         capture_output=True, text=True, timeout=120)
+    assert ran.returncode == 0, ran.stderr
+    workers, said = ran.stdout.strip().splitlines()
+    assert workers.startswith("2 dask " + address)
+    assert address in said
+    assert all(proc.poll() is None for proc in procs)  # not the Engine's to stop
+
+
+def test_an_unreachable_scheduler_is_one_line(capsys):
     assert cli.main(["evaluate", "prosthesis", "--estimator", "nearest", "--cluster",
                      "tcp://127.0.0.1:1"]) == 2
     err = capsys.readouterr().err.strip()
