@@ -97,6 +97,17 @@ def test_a_local_cluster_is_started_announced_and_closed():
     assert client.status == "closed" and engine.client is None
 
 
+def test_workers_that_never_start_are_one_error_not_a_hang(monkeypatch):
+    def never(self, n_workers, timeout=None):
+        raise TimeoutError(f"only 0/{n_workers} workers arrived after {timeout}")
+
+    monkeypatch.setattr(distributed.Client, "wait_for_workers", never)
+    engine = compute.Engine(cluster="local:1", log=lambda _: None, dashboard=None)
+    with pytest.raises(compute.WorkerLost, match="did not start within"):
+        engine.start()
+    assert engine.client is None and engine._owned == []  # the cluster was closed
+
+
 def test_engine_arguments():
     with pytest.raises(ValueError, match="jobs must be"):
         compute.Engine(0)

@@ -53,6 +53,8 @@ DEFAULT_DASHBOARD = "127.0.0.1:8787"
 DEFAULT_RETRIES = 1
 #: How long to try to reach a ``--cluster ADDRESS`` scheduler.
 CONNECT_TIMEOUT = "15s"
+#: How long a ``local:N`` cluster's worker processes may take to start (s).
+WORKER_START_TIMEOUT = 120.0
 
 
 class WorkerLost(ConnectionError):
@@ -210,6 +212,12 @@ class Engine:
                 self.close()
                 raise
             self._owned.insert(0, client)
+            try:  # tasks would wait for ever on workers that never came up
+                client.wait_for_workers(spec.local, timeout=WORKER_START_TIMEOUT)
+            except TimeoutError:
+                self.close()
+                raise WorkerLost(f"--cluster local:{spec.local}: its worker processes did "
+                                 f"not start within {WORKER_START_TIMEOUT:g} s") from None
             dashboard = "off" if self.dashboard is None else self._dashboard_link(client)
             self.log(f"Dask LocalCluster: {spec.local} worker processes x 1 thread, "
                      f"scheduler {cluster.scheduler_address}, dashboard {dashboard}")
