@@ -16,9 +16,12 @@ from intentsim.diagrams.experiments import compute
 distributed = pytest.importorskip("distributed")
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def client():
-    """One 2-worker LocalCluster for the module (no dashboard: nothing to look at)."""
+    """A 2-worker LocalCluster per test (no dashboard: nothing to look at). Not one for
+    the module: with a second cluster or Client alive in the process (the tests that
+    start their own), distributed 2026.11 races in its comms and now and then never
+    delivers a finished task (about 1 module run in 15 hung or failed here)."""
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address=None) as cluster, \
             distributed.Client(cluster) as c:

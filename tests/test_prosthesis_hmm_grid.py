@@ -127,9 +127,10 @@ def joblib_cells(data40):
     return gr.run_grid(data40, SMALL, jobs=2, **SMALL_SETTINGS)  # loky
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def client():
-    """One 2-worker LocalCluster (1 thread each) for the module's cluster tests."""
+    """A 2-worker LocalCluster (1 thread each) per test: never two clusters alive in one
+    process (see tests/test_compute.py's fixture)."""
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address=None) as cluster, \
@@ -182,8 +183,7 @@ def test_a_worker_killed_mid_cell_is_rescheduled(data40, joblib_cells, client, t
     assert set(client.run(os.getpid).values()) != set(pids.values())
 
 
-def test_an_interrupted_client_resumes_from_the_checkpoints(data40, joblib_cells, client,
-                                                            tmp_path):
+def test_an_interrupted_client_resumes_from_the_checkpoints(data40, joblib_cells, tmp_path):
     from intentsim.diagrams.experiments.compute import Engine
 
     def interrupt(cell):
@@ -198,8 +198,9 @@ def test_an_interrupted_client_resumes_from_the_checkpoints(data40, joblib_cells
     # The first cell; cells running when it arrived may have finished too.
     assert 1 <= len(finished) < len(SMALL.cells)
     recomputed = []
-    cells = gr.run_grid(data40, SMALL, cluster=client, checkpoint=tmp_path,
-                        on_cell_done=recomputed.append, **SMALL_SETTINGS)
+    with Engine(cluster="local:2", dashboard=None, log=lambda _: None) as engine:
+        cells = gr.run_grid(data40, SMALL, cluster=engine, checkpoint=tmp_path,
+                            on_cell_done=recomputed.append, **SMALL_SETTINGS)
     assert len(recomputed) == len(SMALL.cells) - len(finished)
     assert not {gr.cell_path(tmp_path, c["feature_set"], c["n_states"], 2).name
                 for c in recomputed} & set(finished)
