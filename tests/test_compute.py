@@ -208,9 +208,9 @@ def scheduler(tmp_path_factory):
 
 
 #: The Engine on an existing scheduler, in a process of its own as in a user's command:
-#: one Client per process. (With a second Client in one process -- this module's
-#: LocalCluster fixture is one -- distributed 2026.11's comms race: about 1 run in 10
-#: failed inside tornado's IOStream, no intentsim code on the stack.)
+#: one Client per process. (With a second Client alive in the test process,
+#: distributed 2026.11's comms race: about 1 run in 10 failed inside tornado's
+#: IOStream, no intentsim code on the stack.)
 _ENGINE_ON = """
 import sys
 from intentsim.diagrams.experiments import compute
