@@ -12,7 +12,11 @@ from pathlib import Path
 import numpy as np
 
 from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.commands.output_paths import check_output_dir, check_output_file
+from intentsim.diagrams.commands.output_paths import (
+    check_output_dir,
+    check_output_file,
+    make_parent,
+)
 from intentsim.diagrams.experiments import compute
 from intentsim.diagrams.experiments import grasp_evaluation as grasp
 from intentsim.diagrams.experiments.prosthesis_dataset import (
@@ -117,8 +121,7 @@ def run(args: argparse.Namespace) -> int:
         for line in grasp.format_timing_choice(tuning):
             print(line)
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2))
+        make_parent(args.json).write_text(json.dumps(result, indent=2))
         print(f"wrote {args.json}")
     if args.figures:
         for path in grasp.write_figure(args.figures, runs, dataset, args.reach):

@@ -10,7 +10,11 @@ import json
 from pathlib import Path
 
 from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.commands.output_paths import check_output_dir, check_output_file
+from intentsim.diagrams.commands.output_paths import (
+    check_output_dir,
+    check_output_file,
+    make_parent,
+)
 from intentsim.diagrams.experiments import compute
 from intentsim.diagrams.experiments import prosthesis_evaluation as evaluation
 from intentsim.diagrams.experiments.prosthesis_dataset import generate_prosthesis_dataset
@@ -66,8 +70,7 @@ def run(args: argparse.Namespace) -> int:
     result["test_dataset"] = str(args.test) if args.test else None
     print(evaluation.format_table(result))
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2))
+        make_parent(args.json).write_text(json.dumps(result, indent=2))
         print(f"wrote {args.json}")
     if args.figures:
         scored = test or dataset
