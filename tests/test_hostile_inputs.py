@@ -323,3 +323,11 @@ def test_a_missing_output_folder_is_made(files, tmp_path):
     assert cli.main(["dataset", "split", str(files["good.npz"]), "--test-subjects", "1",
                      "--train", str(train), "--test", str(test)]) == 0
     assert csv.is_file() and train.is_file() and test.is_file()
+
+
+def test_a_refused_command_makes_no_output_folder(tmp_path, capsys):
+    """The folder of an output is made when the output is written, not before the work."""
+    out = tmp_path / "new" / "d.npz"
+    assert cli.main(["dataset", "prosthesis", "--out", str(out), "--scene", "no_such_scene"]) == 2
+    assert "no_such_scene" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()

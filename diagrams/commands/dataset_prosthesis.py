@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.commands.output_paths import check_output_file
+from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
 from intentsim.diagrams.experiments.prosthesis_dataset import (
     WORLDS,
     describe,
@@ -34,7 +34,6 @@ def run(args: argparse.Namespace) -> int:
     if args.out.suffix != ".npz":
         raise ValueError(f"--out {args.out}: a dataset file ends in .npz")
     check_output_file(args.out, "--out")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     scene = ps.resolve_scene(args.scene)
     world = args.world
     if world is None:
@@ -47,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     dataset = generate_prosthesis_dataset(scene, num_subjects=args.subjects,
                                           reaches_per_subject=args.reaches_per_subject,
                                           seed=args.seed, world=world, progress=True)
-    dataset.save(args.out)
+    dataset.save(make_parent(args.out))
     print(f"wrote {args.out} ({world} world)")
     print(describe(dataset))
     return 0
