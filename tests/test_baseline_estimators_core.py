@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from intentsim.systems.prosthesis import baseline_estimators_core as core
 from intentsim.systems.prosthesis.scene import make_scene
+from intentsim.systems.shared.system_contexts import check_positive, check_timing
 
 # Three items in a row, 20 cm apart, 10 cm behind Γ (z = 0).
 TOY = make_scene(["a", "b", "c"], [[-0.2, 0.0, -0.1], [0.0, 0.0, -0.1], [0.2, 0.0, -0.1]])
@@ -54,13 +55,13 @@ def test_validity():
 @pytest.mark.parametrize("call, message", [
     (lambda: core.check_items([[0, 0, 0]]), "K >= 2"),
     (lambda: core.check_items([[0, 0, 0], [0, np.nan, 0]]), "finite"),
-    (lambda: core.check_positive(0.0, "beta"), "beta"),
-    (lambda: core.check_positive(math.inf, "beta"), "beta"),
-    (lambda: core.check_positive(True, "beta"), "beta"),
-    (lambda: core.check_positive("1", "beta"), "beta"),
-    (lambda: core.check_timing(0.0, 0.0), "period"),
-    (lambda: core.check_timing(0.1, 0.1), "offset"),
-    (lambda: core.check_timing(0.1, -0.01), "offset"),
+    (lambda: check_positive(0.0, "beta"), "beta"),
+    (lambda: check_positive(math.inf, "beta"), "beta"),
+    (lambda: check_positive(True, "beta"), "beta"),
+    (lambda: check_positive("1", "beta"), "beta"),
+    (lambda: check_timing(0.0, 0.0), "period"),
+    (lambda: check_timing(0.1, 0.1), "offset"),
+    (lambda: check_timing(0.1, -0.01), "offset"),
 ])
 def test_bad_arguments(call, message):
     with pytest.raises(ValueError, match=message):

@@ -7,8 +7,9 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Tr
 from pydrake.trajectories import PiecewisePolynomial
 
 from intentsim.systems.prosthesis.intent_cues import IntentCue
-from intentsim.systems.prosthesis.intent_particle_filter import OUTPUT_PORTS, IntentParticleFilter
+from intentsim.systems.prosthesis.intent_particle_filter import IntentParticleFilter
 from intentsim.systems.prosthesis.particle_filter_core import ParticleFilterParams, default_cues
+from intentsim.systems.prosthesis.particle_filter_system import OUTPUT_PORTS
 
 DT = 1.0 / 30.0
 

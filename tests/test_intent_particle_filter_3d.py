@@ -9,11 +9,9 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from intentsim.systems.prosthesis.intent_particle_filter import IntentParticleFilter
-from intentsim.systems.prosthesis.intent_particle_filter_3d import (
-    OUTPUT_PORTS,
-    IntentParticleFilter3D,
-)
+from intentsim.systems.prosthesis.intent_particle_filter_3d import IntentParticleFilter3D
 from intentsim.systems.prosthesis.particle_filter_3d_core import ParticleFilter3DParams
+from intentsim.systems.prosthesis.particle_filter_system import OUTPUT_PORTS
 from intentsim.systems.prosthesis.scene import SceneError, make_scene
 
 DT = 1.0 / 30.0

@@ -14,6 +14,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from intentsim.systems.prosthesis import baseline_estimators_core as core
 from intentsim.systems.prosthesis.scene import Scene
+from intentsim.systems.shared.system_contexts import check_timing
 
 
 def declare_estimate_outputs(system: LeafSystem, num_items: int, period: float, offset: float,
@@ -54,7 +55,7 @@ class BaselineEstimator(LeafSystem):
     def __init__(self, scene: Scene, memory, *, period: float, offset: float):
         super().__init__()
         self._items = core.check_items(scene.item_positions)
-        self._period, offset = core.check_timing(period, offset)
+        self._period, offset = check_timing(period, offset)
         self._measurement = self.DeclareVectorInputPort("measurement", 3)
         self._valid = self.DeclareVectorInputPort("measurement_valid", 1)
         self._initial_memory = np.asarray(memory, dtype=float)

@@ -79,24 +79,6 @@ def check_items(items) -> np.ndarray:
     return items
 
 
-def check_positive(value, name: str) -> float:
-    """``value`` as a float, if it is a finite number > 0 (ValueError otherwise)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return float(value)
-
-
-def check_timing(period, offset) -> tuple[float, float]:
-    """A periodic update's ``period`` (finite > 0, s) and ``offset`` (in [0, period))."""
-    period = check_positive(period, "period")
-    number = isinstance(offset, (int, float, np.integer, np.floating))
-    if isinstance(offset, bool) or not number or not 0 <= offset < period:
-        raise ValueError(f"offset must be in [0, period) = [0, {period}), got {offset!r}")
-    return period, float(offset)
-
-
 def is_valid_measurement(measurement, valid_flag: float | None = None) -> bool:
     """A measurement is used iff every coordinate is finite and the flag (if any) is > 0.5."""
     if valid_flag is not None and not valid_flag > 0.5:

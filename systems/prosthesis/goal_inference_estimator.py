@@ -7,6 +7,7 @@ import numpy as np
 from intentsim.systems.prosthesis import baseline_estimators_core as core
 from intentsim.systems.prosthesis.baseline_estimator import BaselineEstimator
 from intentsim.systems.prosthesis.scene import Scene
+from intentsim.systems.shared.system_contexts import check_positive
 
 #: Layout of the ``path`` state vector.
 _PATH_SIZE = 10  # start (3), last (3), last_time, path_length, speed, count
@@ -78,7 +79,7 @@ class GoalInference(BaselineEstimator):
                  period: float = 1.0 / 30.0, offset: float = 0.002):
         super().__init__(scene, self._pack(core.initial_path_state()), period=period,
                          offset=offset)
-        self._beta = core.check_positive(beta, "beta")
+        self._beta = check_positive(beta, "beta")
 
     @property
     def warmup_frames(self) -> int:

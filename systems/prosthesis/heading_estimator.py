@@ -7,6 +7,7 @@ import numpy as np
 from intentsim.systems.prosthesis import baseline_estimators_core as core
 from intentsim.systems.prosthesis.baseline_estimator import BaselineEstimator
 from intentsim.systems.prosthesis.scene import Scene
+from intentsim.systems.shared.system_contexts import check_positive
 
 
 class Heading(BaselineEstimator):
@@ -61,7 +62,7 @@ class Heading(BaselineEstimator):
         super().__init__(scene, np.zeros(4 * (int(frames) + 1) + 1), period=period,
                          offset=offset)
         self._frames = int(frames)
-        self._temperature = core.check_positive(temperature, "temperature")
+        self._temperature = check_positive(temperature, "temperature")
 
     @property
     def warmup_frames(self) -> int:

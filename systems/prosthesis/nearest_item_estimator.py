@@ -5,6 +5,7 @@ from __future__ import annotations
 from intentsim.systems.prosthesis import baseline_estimators_core as core
 from intentsim.systems.prosthesis.baseline_estimator import BaselineEstimator
 from intentsim.systems.prosthesis.scene import Scene
+from intentsim.systems.shared.system_contexts import check_positive
 
 
 class NearestItem(BaselineEstimator):
@@ -46,7 +47,7 @@ class NearestItem(BaselineEstimator):
     def __init__(self, scene: Scene, *, length_scale: float = core.NEAREST_LENGTH_SCALE,
                  period: float = 1.0 / 30.0, offset: float = 0.002):
         super().__init__(scene, [], period=period, offset=offset)
-        self._length_scale = core.check_positive(length_scale, "length_scale")
+        self._length_scale = check_positive(length_scale, "length_scale")
 
     @property
     def warmup_frames(self) -> int:

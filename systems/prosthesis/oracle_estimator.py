@@ -9,6 +9,7 @@ from intentsim.systems.prosthesis.baseline_estimator import (
     declare_estimate_outputs,
     write_estimate,
 )
+from intentsim.systems.shared.system_contexts import check_timing
 
 
 class OracleEstimator(LeafSystem):
@@ -42,7 +43,7 @@ class OracleEstimator(LeafSystem):
         if int(num_items) != num_items or num_items < 2:
             raise ValueError(f"num_items must be an integer >= 2, got {num_items!r}")
         self._k = int(num_items)
-        period, offset = core.check_timing(period, offset)
+        period, offset = check_timing(period, offset)
         self._item = self.DeclareVectorInputPort("intended_item", 1)
         self._tta = self.DeclareVectorInputPort("true_time_to_arrive", 1)
         self._outputs = declare_estimate_outputs(self, self._k, period, offset, self._update)

@@ -1,6 +1,9 @@
-"""Small helpers for LeafSystems whose public methods take either context, and seeds."""
+"""Small helpers for LeafSystems: public methods that take either context, seeds, and the
+checks of a periodic update's timing."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -22,3 +25,21 @@ def check_seed(seed) -> int:
     if not 0 <= int(seed) < 2**53:
         raise ValueError(f"seed must be in [0, 2**53), got {seed}")
     return int(seed)
+
+
+def check_positive(value, name: str) -> float:
+    """``value`` as a float, if it is a finite number > 0 (ValueError otherwise)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
+def check_timing(period, offset) -> tuple[float, float]:
+    """A periodic update's ``period`` (finite > 0, s) and ``offset`` (in [0, period))."""
+    period = check_positive(period, "period")
+    number = isinstance(offset, (int, float, np.integer, np.floating))
+    if isinstance(offset, bool) or not number or not 0 <= offset < period:
+        raise ValueError(f"offset must be in [0, period) = [0, {period}), got {offset!r}")
+    return period, float(offset)
