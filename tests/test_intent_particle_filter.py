@@ -92,6 +92,25 @@ def test_the_system_runs_the_core_bit_for_bit(scene):
     assert ours.step == state.step == len(t)
 
 
+def test_a_forced_update_is_one_frame_of_the_core(scene):
+    pf = IntentParticleFilter(scene, seed=3)
+    context = pf.CreateDefaultContext()
+    t, z = reach(scene, 2)
+    state = pf.core.initial_state(3)
+    update = pf.AllocateDiscreteVariables()
+    for i in range(30):
+        context.SetTime(t[i])
+        pf.GetInputPort("measurement").FixValue(context, z[i])
+        pf.CalcForcedDiscreteVariableUpdate(context, update)
+        context.SetDiscreteState(update)
+        state = pf.core.step(state, t[i], z[i])
+    ours = pf.get_filter_state(context)
+    np.testing.assert_array_equal(ours.particles, state.particles)
+    np.testing.assert_array_equal(pf.GetOutputPort("item_probabilities").Eval(context),
+                                  state.item_probabilities)
+    assert ours.step == 30 and pf.GetOutputPort("predicted_item").Eval(context)[0] >= 0
+
+
 def test_same_seed_same_outputs_other_seed_other_outputs(scene):
     _, _, a = simulate(scene, 0, seed=3, duration=1.5)
     _, _, b = simulate(scene, 0, seed=3, duration=1.5)
