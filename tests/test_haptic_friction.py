@@ -92,6 +92,12 @@ def test_viscous_stop_time_closed_form():
     expected = 3.0 / 50.0 * math.log1p(50.0 * v0 / params.kinetic_force)
     assert hf.time_to_stop(v0, -params.kinetic_force, 50.0, 3.0) == pytest.approx(expected)
     assert hf.time_to_stop(v0, 1.0, 50.0, 3.0) == math.inf
+    # A force tiny against b|v| (the ratio overflows): the closed form's own limit, not NaN.
+    tiny = 5e-324
+    assert hf.time_to_stop(0.5, -tiny, 40.0, 3.0) == pytest.approx(
+        3.0 / 40.0 * (math.log(40.0 * 0.5) - math.log(tiny)))
+    assert hf.time_to_stop(0.5, -1e-3, 40.0, 3.0) == pytest.approx(
+        3.0 / 40.0 * math.log1p(40.0 * 0.5 / 1e-3))
 
 
 def test_constant_force_motion_hand_values():

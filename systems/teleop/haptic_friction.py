@@ -133,6 +133,11 @@ def time_to_stop(velocity: float, force: float, damping: float, mass: float) -> 
     if force == 0.0 or (force > 0.0) == (velocity > 0.0):
         return math.inf
     ratio = -damping * velocity / force  # >= 0
+    if math.isinf(ratio):
+        # A force tiny against b|v|: t = (m / b) ln(1 + r), and ln(1 + r) is then
+        # ln b + ln|v| − ln|F| to machine precision (finite, where log1p(r) / r is inf / inf).
+        return mass * ((math.log(damping) + math.log(abs(velocity)) - math.log(abs(force)))
+                       / damping)
     scale = math.log1p(ratio) / ratio if ratio > 1e-12 else 1.0 - ratio / 2.0
     return -mass * velocity / force * scale
 
