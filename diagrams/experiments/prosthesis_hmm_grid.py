@@ -29,7 +29,8 @@ per-cell measurements): ``quick`` (N_B = 2) takes about 1.5 core-minutes with
 the default batched E-step (4.5 with hmmlearn's); ``paper`` extrapolates to
 about 12 core-hours (81 with hmmlearn's): about 6 h on 2 free cores, and about
 12 minutes on 64 workers, where its largest cells (N_M = 42, about 8 minutes
-each) set the pace.
+each) set the pace. It has been run once: ``models/paper_grid`` (Fig. 6, the cells,
+the selected bank).
 """
 
 from __future__ import annotations
