@@ -226,3 +226,17 @@ def test_a_degenerate_cloud_names_no_item():
     uniform = np.all(np.isclose(p, p[:, :1], rtol=0, atol=1e-12), axis=1)
     assert uniform.any()
     assert np.all(run["predicted_item"][uniform] == -1)
+
+
+def test_set_filter_state_writes_what_get_filter_state_reads(scene):
+    pf = IntentParticleFilter(scene, seed=5)
+    context = pf.CreateDefaultContext()
+    state = pf.get_filter_state(context)
+    state.particles[:, 2] = 1.25
+    state.step = 7
+    pf.set_filter_state(context, state)
+    back = pf.get_filter_state(context)
+    np.testing.assert_array_equal(back.particles, state.particles)
+    assert back.step == 7
+    np.testing.assert_array_equal(pf.GetOutputPort("particles").Eval(context),
+                                  state.particles.ravel())

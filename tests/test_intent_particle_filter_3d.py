@@ -184,8 +184,7 @@ def test_a_tie_is_undecided(surround):
     state.particles[m // 2:, :3] = surround.item_positions[2]
     state.weights[:] = 1.0 / m
     state.step, state.received = 50, 50
-    for name, value in pf._pack(state).items():
-        context.SetDiscreteState(pf._index[name], value)
+    pf.set_filter_state(context, state)
     forced_step(pf, context, 2.0)
     divergences = pf.GetOutputPort("item_divergences").Eval(context)
     assert divergences[1] == pytest.approx(divergences[2])

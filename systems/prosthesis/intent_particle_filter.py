@@ -15,7 +15,6 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from intentsim.systems.prosthesis.measurement_history import FEATURE_COLUMNS
 from intentsim.systems.prosthesis.particle_filter_core import (
     FilterState,
     IntentFilterCore,
@@ -109,14 +108,8 @@ class IntentParticleFilter(ParticleFilterSystem):
                 names.add(name)
                 self._cue_inputs.append((name, self.DeclareVectorInputPort(name, int(size))))
 
-    def _own_shapes(self) -> dict[str, tuple[int, ...]]:
-        return {"particles": (self._core.num_particles, 3),
-                "history": (self._core.history_length, 5),
-                "features": (self._core.params.mixture_instants + 1, FEATURE_COLUMNS)}
-
     def _pack_own(self, s: FilterState) -> dict[str, np.ndarray]:
-        return {"particles": s.particles.reshape(-1), "history": s.history.reshape(-1),
-                "features": s.features.reshape(-1)}
+        return {"particles": s.particles, "history": s.history, "features": s.features}
 
     def _unpack_own(self, get) -> dict:
         return {"particles": get("particles"), "history": get("history"),

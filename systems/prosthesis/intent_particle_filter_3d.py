@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from intentsim.systems.prosthesis.intent_cues_3d import PATH_COLUMNS
 from intentsim.systems.prosthesis.particle_filter_3d_core import (
     Filter3DCore,
     Filter3DState,
@@ -90,16 +89,9 @@ class IntentParticleFilter3D(ParticleFilterSystem):
 
     # -- implementation -------------------------------------------------------
 
-    def _own_shapes(self) -> dict[str, tuple[int, ...]]:
-        m = self._core.num_particles
-        return {"goals": (m, 3), "times": (m,), "history": (self._core.history_length, 4),
-                "paths": (self._core.params.mixture_instants + 1, PATH_COLUMNS),
-                "start": (3,)}  # the reach's first valid measurement
-
     def _pack_own(self, s: Filter3DState) -> dict[str, np.ndarray]:
-        return {"goals": s.particles[:, :3].reshape(-1), "times": s.particles[:, 3].copy(),
-                "history": s.history.reshape(-1), "paths": s.paths.reshape(-1),
-                "start": s.start}
+        return {"goals": s.particles[:, :3], "times": s.particles[:, 3], "history": s.history,
+                "paths": s.paths, "start": s.start}  # start: the reach's first valid measurement
 
     def _unpack_own(self, get) -> dict:
         return {"particles": np.column_stack([get("goals"), get("times")]),

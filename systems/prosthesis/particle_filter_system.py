@@ -33,9 +33,9 @@ class ParticleFilterSystem(LeafSystem):
     """A filter core stepped every ``period`` s at ``offset`` (periodic and forced update).
 
     Subclasses set ``_STATE`` (the core's state dataclass) and ``_PARTICLES`` (the group
-    the ``particles`` output shows), and implement :meth:`_own_shapes`, :meth:`_pack_own`
-    and :meth:`_unpack_own`; they may declare more inputs in :meth:`_declare_inputs` and
-    read them in :meth:`_step`.
+    the ``particles`` output shows), and implement :meth:`_pack_own` and
+    :meth:`_unpack_own`; they may declare more inputs in :meth:`_declare_inputs` and read
+    them in :meth:`_step`. Each group's shape is that of its array in the initial state.
     ``means`` holds the core's ``previous_mean`` and ``motion``, of equal length.
     """
 
@@ -49,14 +49,10 @@ class ParticleFilterSystem(LeafSystem):
         self._measurement = self.DeclareVectorInputPort("measurement", 3)
         self._valid = self.DeclareVectorInputPort("measurement_valid", 1)
         self._declare_inputs()
-        m, k = core.num_particles, core.num_items
         default = self._pack(core.initial_state(check_seed(seed)))
-        self._shapes = {**self._own_shapes(), "weights": (m,),
-                        "means": default["means"].shape, "counters": (3,), "skipped": (1,),
-                        "item_probabilities": (k,), "item_divergences": (k,),
-                        "predicted_item": (1,), "time_to_arrive": (1,)}
-        self._index = {name: self.DeclareDiscreteState(BasicVector(default[name]))
-                       for name in self._shapes}
+        self._shapes = {name: value.shape for name, value in default.items()}
+        self._index = {name: self.DeclareDiscreteState(BasicVector(value.ravel()))
+                       for name, value in default.items()}
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, offset, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._update)
         groups = ("item_probabilities", "predicted_item", "time_to_arrive", self._PARTICLES,
@@ -92,13 +88,17 @@ class ParticleFilterSystem(LeafSystem):
         """
         if isinstance(seed, RandomGenerator):
             seed = seed()
-        context = own_context(self, context)
-        for name, value in self._pack(self._core.initial_state(check_seed(seed))).items():
-            context.SetDiscreteState(self._index[name], value)
+        self.set_filter_state(context, self._core.initial_state(check_seed(seed)))
 
     def get_filter_state(self, context):
         """The core's state in ``context`` (own or root), as copies."""
         return self._unpack(own_context(self, context), copy=True)
+
+    def set_filter_state(self, context, state) -> None:
+        """Write a core state (e.g. an edited :meth:`get_filter_state`) into ``context``."""
+        context = own_context(self, context)
+        for name, value in self._pack(state).items():
+            context.SetDiscreteState(self._index[name], value.ravel())
 
     def skipped_measurements(self, context) -> int:
         """Invalid measurements since the last initialisation (own or root context)."""
@@ -110,10 +110,8 @@ class ParticleFilterSystem(LeafSystem):
     def _declare_inputs(self) -> None:
         """Declare inputs beyond ``measurement`` and ``measurement_valid`` (none)."""
 
-    def _own_shapes(self) -> dict[str, tuple[int, ...]]:
-        raise NotImplementedError
-
     def _pack_own(self, state) -> dict[str, np.ndarray]:
+        """The core state's own fields as arrays, by group name (in their own shapes)."""
         raise NotImplementedError
 
     def _unpack_own(self, get) -> dict:
@@ -168,5 +166,5 @@ class ParticleFilterSystem(LeafSystem):
             valid = bool(self._valid.Eval(context)[0] > 0.5)
         new = self._step(context, self._unpack(context), z, valid)
         for name, value in self._pack(new).items():
-            discrete_state.get_mutable_vector(self._index[name]).SetFromVector(value)
+            discrete_state.get_mutable_vector(self._index[name]).SetFromVector(value.ravel())
         return EventStatus.Succeeded()
