@@ -160,6 +160,8 @@ def test_normalized_weights_defined_behaviour():
     np.testing.assert_allclose(md.normalized_weights([0, 0, 0, 0]), [0.25] * 4)
     np.testing.assert_allclose(md.normalized_weights([float("inf"), 1.0]), [0.0, 1.0])
     assert md.normalized_weights([]).shape == (0,)
+    # Weights whose sum overflows keep their proportions (they fell back to uniform).
+    np.testing.assert_allclose(md.normalized_weights([1.5e308, 1.5e308, 0.0]), [0.5, 0.5, 0.0])
 
 
 @settings(max_examples=50, deadline=None)

@@ -234,10 +234,11 @@ def normalized_weights(weights) -> np.ndarray:
     if w.size == 0:
         return w
     w = np.where(np.isfinite(w) & (w > 0), w, 0.0)
-    total = w.sum()
-    if not total > 0 or not math.isfinite(total):
+    peak = w.max()
+    if not peak > 0:
         return np.full(w.size, 1.0 / w.size)
-    return w / total
+    w = w / peak  # so that huge weights do not overflow the sum
+    return w / w.sum()
 
 
 def local_posterior_mass(points, weights, radius: float, *, block: int = 512) -> np.ndarray:
