@@ -1,1 +1,2 @@
-"""Scenario schemas, diagram builders, experiments, metrics and the CLI."""
+"""Scenario schemas, diagram builders and experiments, by paper (prosthesis/, teleop/), what
+both use (shared/), and the CLI (commands/)."""

@@ -21,9 +21,9 @@ import time
 
 import numpy as np
 
-from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.experiments import prosthesis_evaluation as evaluation
-from intentsim.diagrams.experiments.prosthesis_dataset import generate_prosthesis_dataset
+from intentsim.diagrams.prosthesis import evaluation
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
 from intentsim.systems.prosthesis.reach_dataset import validate
 from intentsim.systems.prosthesis.tracker_model import TrackerParams
 

@@ -20,10 +20,10 @@ import itertools
 
 import numpy as np
 
-from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.experiments import prosthesis_evaluation as evaluation
-from intentsim.diagrams.experiments.folds import make_folds
-from intentsim.diagrams.experiments.prosthesis_dataset import generate_prosthesis_dataset
+from intentsim.diagrams.prosthesis import evaluation
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
+from intentsim.diagrams.shared.folds import make_folds
 from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset
 
 REGION_STDS = (0.04, 0.08, 0.12)  # Σ_r [m]; shipped 0.08

@@ -5,16 +5,16 @@
 For the full (force + motion) and the motion-only symbolizer: one-minute runs at
 the training seeds (1000-1002), every candidate ``(windows, min_symbols)``
 replayed over their symbol streams
-(:mod:`intentsim.diagrams.experiments.teleop_window_selection`), the best few
+(:mod:`intentsim.diagrams.teleop.window_selection`), the best few
 printed with the paper's (8, 10, 12) for comparison. The evaluation seeds
 (1-3) are not looked at; ``intentsim evaluate teleop`` reports on them.
 """
 
 import argparse
 
-from intentsim.diagrams.experiments import teleop_window_selection as ws
-from intentsim.diagrams.experiments.teleop_hmm_recording import load_cli_scenario
-from intentsim.diagrams.experiments.teleop_replay import scenario_bank
+from intentsim.diagrams.teleop import window_selection as ws
+from intentsim.diagrams.teleop.hmm_recording import load_cli_scenario
+from intentsim.diagrams.teleop.replay import scenario_bank
 
 
 def _row(r: dict) -> str:

@@ -1,4 +1,4 @@
-# The teleoperation scenario of Stefanov et al. (intentsim.diagrams.teleop_scenario).
+# The teleoperation scenario of Stefanov et al. (intentsim.diagrams.teleop.scenario).
 # Every key is optional (a missing one keeps the schema default shown here); a misspelt
 # key is an error.
 seed: 0

@@ -5,7 +5,8 @@ import json
 import pytest
 
 from intentsim.diagrams.commands import bench as bench_command
-from intentsim.diagrams.experiments import bench
+from intentsim.diagrams.prosthesis import bench as prosthesis_bench
+from intentsim.diagrams.shared import bench
 
 REQUIRED = {"pf_step_ms", "pf_us_per_particle_iteration", "hmm_online_speedup",
             "rtf_prosthesis", "rtf_teleop", "rtf_teleop_recording", "eval160_wall_s"}
@@ -31,7 +32,7 @@ def test_median_time_counts_calls():
 
 
 def test_table_has_every_case():
-    text = bench.format_results(fake_results())
+    text = bench_command.format_results(fake_results())
     for needle in ("PF step", "M=100,000", "length 10,000", "teleop diagram", "160 reaches"):
         assert needle in text
     # the printed values are the results' own, and the ratios are computed from them
@@ -44,7 +45,7 @@ def test_table_has_every_case():
 
 @pytest.mark.slow
 def test_full_quick_bench_writes_the_contract_keys(tmp_path):
-    results = bench.run_all(quick=True, progress=lambda _: None)
+    results = bench_command.run_all(quick=True, progress=lambda _: None)
     assert REQUIRED <= set(results)
     assert set(results["hmm_online_speedup"]) == {"100", "1000", "10000"}
 
@@ -52,12 +53,12 @@ def test_full_quick_bench_writes_the_contract_keys(tmp_path):
 def test_grid_cells_per_second_row():
     results = {**fake_results(), "grid_cells_per_s": {"1": 0.5, "2": 0.95},
                "grid_cluster_speedup": 1.9}
-    text = bench.format_results(results)
+    text = bench_command.format_results(results)
     assert "HMM grid, 8 cells, Dask LocalCluster" in text
     assert "0.50 / 0.95 cells/s (1 / 2 workers)" in text and "1.90x with 2 workers" in text
     skipped = {**fake_results(), "grid_cells_per_s": None,
                "grid_cluster_skipped": "--cluster needs Dask"}
-    assert "skipped" in bench.format_results(skipped)
+    assert "skipped" in bench_command.format_results(skipped)
     json.dumps(results, default=bench_command._jsonable)
 
 
@@ -65,7 +66,7 @@ def test_grid_bench_without_dask_is_skipped(monkeypatch):
     import sys
 
     monkeypatch.setitem(sys.modules, "distributed", None)
-    result = bench.bench_grid_cluster(quick=True)
+    result = prosthesis_bench.bench_grid_cluster(quick=True)
     assert result["grid_cells_per_s"] is None and "intentsim[dask]" in result[
         "grid_cluster_skipped"]
 
@@ -73,6 +74,6 @@ def test_grid_bench_without_dask_is_skipped(monkeypatch):
 @pytest.mark.slow
 def test_grid_bench_measures_one_and_two_workers():
     pytest.importorskip("distributed")
-    result = bench.bench_grid_cluster(quick=True)
+    result = prosthesis_bench.bench_grid_cluster(quick=True)
     assert set(result["grid_cells_per_s"]) == {"1", "2"}
     assert result["grid_cluster_speedup"] > 0

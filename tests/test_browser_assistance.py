@@ -22,9 +22,9 @@ from test_browser_playback import (  # noqa: F401 (browser: a fixture)
     screenshot,
 )
 
-from intentsim.diagrams import meshcat_playback as mp
-from intentsim.diagrams import teleop_scenario as ts
-from intentsim.diagrams.teleop import build_teleop_diagram, simulate_teleop
+from intentsim.diagrams.shared import meshcat_playback as mp
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.diagram import build_teleop_diagram, simulate_teleop
 
 DURATION = 6.0
 BARS = ("teleop/object/assistance/compensation", "teleop/object/assistance/damping")

@@ -1,7 +1,7 @@
 """The prosthetic hand (issue 15) in a recorded playback: its grip and aperture replay.
 
 The closed-loop diagram (oracle -> GraspController -> ProstheticHand) is recorded
-with :func:`intentsim.diagrams.meshcat_playback.run_with_meshcat`, as ``simulate
+with :func:`intentsim.diagrams.shared.meshcat_playback.run_with_meshcat`, as ``simulate
 prosthesis --html`` does. The recorded animation is decoded without a browser
 (the hand's tracks hold one key per frame and end at the logged aperture and
 grip); the browser part reuses the fixtures and helpers of
@@ -26,13 +26,13 @@ from test_browser_playback import (  # noqa: F401  (browser is a fixture)
     screenshot,
 )
 
-from intentsim.diagrams import meshcat_playback as mp
-from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.prosthesis import (
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.diagram import (
     VISUALIZER_OFFSET,
     build_prosthesis_diagram,
     simulate_prosthesis,
 )
+from intentsim.diagrams.shared import meshcat_playback as mp
 from intentsim.systems.prosthesis.scene import GRASPS
 
 SCENARIO = ("estimator: !Oracle {}\nprefilter: !NoPrefilter {}\n"

@@ -1,7 +1,7 @@
 """Playback HTML in a real browser: headless Chromium (Debian's ``chromium``) via Playwright.
 
 Each scenario is built through its public builder, recorded with
-:func:`intentsim.diagrams.meshcat_playback.run_with_meshcat` (what
+:func:`intentsim.diagrams.shared.meshcat_playback.run_with_meshcat` (what
 ``intentsim simulate ... --html`` does), written as one HTML file, and opened
 from disk with every network request refused. The test reads the viewer's
 JavaScript state: no console or page errors, the scene tree holds the
@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from intentsim.diagrams import meshcat_playback as mp
+from intentsim.diagrams.shared import meshcat_playback as mp
 from intentsim.models import model_path
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -167,8 +167,8 @@ def check_page(view: Page, frames: int, paths: list[str]):
 
 
 def test_prosthesis_playback(browser, tmp_path):
-    from intentsim.diagrams import prosthesis_scenario as ps
-    from intentsim.diagrams.prosthesis import (
+    from intentsim.diagrams.prosthesis import scenario as ps
+    from intentsim.diagrams.prosthesis.diagram import (
         VISUALIZER_OFFSET,
         build_prosthesis_diagram,
         simulate_prosthesis,
@@ -232,8 +232,8 @@ def test_surround_scenario_html_plays(browser, tmp_path):
 
 
 def test_teleop_playback(browser, tmp_path):
-    from intentsim.diagrams import teleop_scenario as ts
-    from intentsim.diagrams.teleop import build_teleop_diagram, simulate_teleop
+    from intentsim.diagrams.teleop import scenario as ts
+    from intentsim.diagrams.teleop.diagram import build_teleop_diagram, simulate_teleop
 
     meshcat = mp.make_meshcat(port=0)
     scenario = dataclasses.replace(ts.load_teleop_scenario(), duration=TELEOP_DURATION)

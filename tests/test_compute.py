@@ -11,7 +11,7 @@ import time
 import pytest
 
 from intentsim.diagrams.commands import cli
-from intentsim.diagrams.experiments import compute
+from intentsim.diagrams.shared import compute
 
 distributed = pytest.importorskip("distributed")
 
@@ -159,10 +159,10 @@ def test_evaluation_reaches_on_a_cluster_equal_the_local_runs(client, tmp_path):
     """The HMM bank file travels with the tasks: workers need not see the client's disk."""
     import numpy as np
 
-    from intentsim.diagrams import prosthesis_scenario as ps
-    from intentsim.diagrams.experiments import prosthesis_evaluation as ev
-    from intentsim.diagrams.experiments.prosthesis_dataset import generate_prosthesis_dataset
-    from intentsim.diagrams.experiments.prosthesis_hmm_fit import train_bank
+    from intentsim.diagrams.prosthesis import evaluation as ev
+    from intentsim.diagrams.prosthesis import scenario as ps
+    from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
+    from intentsim.diagrams.prosthesis.hmm_fit import train_bank
 
     dataset = generate_prosthesis_dataset(num_subjects=1, reaches_per_subject=6, seed=1)
     reaches = range(dataset.num_reaches)
@@ -213,7 +213,7 @@ def scheduler(tmp_path_factory):
 #: IOStream, no intentsim code on the stack.)
 _ENGINE_ON = """
 import sys
-from intentsim.diagrams.experiments import compute
+from intentsim.diagrams.shared import compute
 said = []
 with compute.Engine(cluster=sys.argv[1], log=said.append) as engine:
     engine.client.wait_for_workers(2, timeout=60)

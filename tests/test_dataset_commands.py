@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from intentsim.diagrams.commands import dataset_export, dataset_import, dataset_split
-from intentsim.diagrams.experiments import prosthesis_dataset as pd
-from intentsim.diagrams.experiments.reach_csv import write_reach_csv
+from intentsim.diagrams.prosthesis import dataset as pd
+from intentsim.diagrams.prosthesis.reach_csv import write_reach_csv
 from intentsim.systems.prosthesis.reach_dataset import DatasetError, load_reach_dataset
 
 ROUND_TRIP_ARRAYS = ("t", "z", "offsets", "label", "subject", "t_arrive", "scene")

@@ -13,8 +13,8 @@ from estimator_harness import assert_in_range
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.prosthesis import build_prosthesis_diagram, simulate_prosthesis
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
 from intentsim.systems.prosthesis.scene import SceneError, make_scene
 
 ESTIMATORS = {

@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from intentsim.diagrams.experiments import folds as fo
+from intentsim.diagrams.shared import folds as fo
 
 
 def test_item_folds_are_stratified_and_partition_the_reaches():

@@ -8,8 +8,8 @@ from estimator_harness import TOY, assert_outputs_in_range, outputs, state_of, s
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.prosthesis import build_prosthesis_diagram, simulate_prosthesis
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
 from intentsim.systems.prosthesis.baseline_estimators_core import GOAL_INFERENCE_BETA
 from intentsim.systems.prosthesis.goal_inference_estimator import GoalInference
 

@@ -6,12 +6,12 @@ import json
 import numpy as np
 import pytest
 
-from intentsim.diagrams import prosthesis_scenario as ps
 from intentsim.diagrams.commands import cli
-from intentsim.diagrams.experiments import grasp_evaluation as grasp
-from intentsim.diagrams.experiments import prosthesis_evaluation as evaluation
-from intentsim.diagrams.experiments.prosthesis_dataset import generate_prosthesis_dataset
-from intentsim.diagrams.prosthesis import build_prosthesis_diagram
+from intentsim.diagrams.prosthesis import evaluation
+from intentsim.diagrams.prosthesis import grasp_evaluation as grasp
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
+from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram
 from intentsim.systems.prosthesis import grasp_controller_core as controller_core
 from intentsim.systems.prosthesis.scene import make_scene, scene_from_yaml
 

@@ -10,8 +10,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.prosthesis import build_prosthesis_diagram, simulate_prosthesis
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
 from intentsim.systems.prosthesis.heading_estimator import Heading
 
 DT = 1.0 / 30.0

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from intentsim.diagrams.commands import cli
-from intentsim.diagrams.experiments.prosthesis_dataset import generate_prosthesis_dataset
+from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
 from intentsim.models import model_path
 
 SCENE = model_path("prosthesis_scene.yaml").read_text()

@@ -1,7 +1,9 @@
-"""The import graph points one way: models <- systems <- diagrams <- experiments <- commands.
+"""The import graph points one way: models <- systems <- diagrams/shared <- each paper's
+builders (scenario, diagram) <- that paper's experiments <- commands.
 
 Walks every module's ``import`` statements (ast, nothing imported) and fails on
-an import from a lower layer to a higher one, on an import circle, and on
+an import from a lower layer to a higher one, on an import circle, on an import
+between the two papers' rooms (they meet only in ``shared``), and on
 function-level imports between the project's own modules outside the command
 shells (which may defer their heavy imports until they run).
 """
@@ -17,9 +19,12 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Folder -> installed package (pyproject's package-dir).
 FOLDERS = {"systems": "intentsim.systems", "diagrams": "intentsim.diagrams",
            "models": "intentsim.models"}
-#: Layers from the ground up; a module's layer is the longest prefix that matches.
-LAYERS = ("intentsim.models", "intentsim.systems", "intentsim.diagrams",
-          "intentsim.diagrams.experiments", "intentsim.diagrams.commands")
+PAPERS = ("prosthesis", "teleop")
+#: A paper's builders: what its experiments and commands build a diagram with.
+BUILDERS = ("scenario", "diagram")
+#: Layers from the ground up (see :func:`layer`).
+LAYERS = ("intentsim.models", "intentsim.systems", "intentsim.diagrams.shared",
+          "builders", "experiments", "intentsim.diagrams.commands")
 
 
 def _modules() -> dict[str, Path]:
@@ -36,9 +41,23 @@ def _modules() -> dict[str, Path]:
 MODULES = _modules()
 
 
+def room(module: str) -> str | None:
+    """The paper whose room of diagrams/ holds ``module``, or None."""
+    parts = module.split(".")
+    if parts[:2] == ["intentsim", "diagrams"] and len(parts) > 2 and parts[2] in PAPERS:
+        return parts[2]
+    return None
+
+
 def layer(module: str) -> int:
-    return max(i for i, prefix in enumerate(LAYERS)
-               if module == prefix or module.startswith(prefix + "."))
+    if room(module):
+        parts = module.split(".")
+        return LAYERS.index("builders" if len(parts) > 3 and parts[3] in BUILDERS
+                            else "experiments")
+    found = [i for i, prefix in enumerate(LAYERS)
+             if module == prefix or module.startswith(prefix + ".")]
+    assert found or module == "intentsim.diagrams", f"{module} is in no layer"
+    return max(found, default=LAYERS.index("intentsim.diagrams.shared"))
 
 
 def _resolve(name: str) -> str | None:
@@ -77,7 +96,35 @@ def test_the_walk_sees_the_tree():
     assert "intentsim.systems.prosthesis.scene" in MODULES
     assert "intentsim.diagrams.commands.cli" in MODULES
     assert any(t == "intentsim.systems.prosthesis.scene"
-               for t, _, _ in project_imports("intentsim.diagrams.prosthesis"))
+               for t, _, _ in project_imports("intentsim.diagrams.prosthesis.diagram"))
+    d = "intentsim.diagrams."
+    assert layer(d + "teleop.scenario") < layer(d + "teleop.evaluation")
+    assert layer(d + "shared.compute") < layer(d + "prosthesis.diagram")
+
+
+ROOMS = ("intentsim.diagrams.prosthesis", "intentsim.diagrams.teleop",
+         "intentsim.diagrams.shared", "intentsim.diagrams.commands")
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES
+                                          if m.startswith("intentsim.diagrams.")))
+def test_every_diagrams_module_is_in_one_room(module):
+    """diagrams/ is by paper, as systems/ is: nothing lies loose beside the rooms."""
+    assert sum(module == r or module.startswith(r + ".") for r in ROOMS) == 1, module
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES
+                                          if m.startswith("intentsim.diagrams.")))
+def test_the_papers_rooms_meet_only_in_shared(module):
+    """No import from diagrams/prosthesis into diagrams/teleop or back; shared imports
+    neither (the commands are where both papers' experiments meet)."""
+    mine = room(module)
+    for target, line, _ in project_imports(module):
+        theirs = room(target)
+        if module.startswith("intentsim.diagrams.shared"):
+            assert theirs is None, f"{module}:{line} (shared) imports {target}"
+        elif mine is not None:
+            assert theirs in (None, mine), f"{module}:{line} imports {target}"
 
 
 @pytest.mark.parametrize("module", sorted(MODULES))
@@ -134,7 +181,8 @@ def test_help_imports_no_command_module():
 
     code = ("import sys; from intentsim.diagrams.commands import cli; cli.build_parser(['--help']);"
             "heavy = [m for m in sys.modules if m.startswith(('pydrake', 'scipy', "
-            "'intentsim.diagrams.commands.', 'intentsim.diagrams.experiments'))"
+            "'intentsim.diagrams.commands.', 'intentsim.diagrams.prosthesis', "
+            "'intentsim.diagrams.teleop', 'intentsim.diagrams.shared'))"
             " and m != 'intentsim.diagrams.commands.cli'];"
             "print(heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -217,8 +217,8 @@ def test_graphviz(scene):
 
 def test_a_degenerate_cloud_names_no_item():
     """One particle: every item's divergence is the same, a tie -- "none", not item 0."""
-    from intentsim.diagrams import prosthesis_scenario as ps
-    from intentsim.diagrams.prosthesis import build_prosthesis_diagram, simulate_prosthesis
+    from intentsim.diagrams.prosthesis import scenario as ps
+    from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
 
     scenario = ps.ProsthesisScenario(estimator=ps.ParticleFilter(num_particles=1))
     run = simulate_prosthesis(build_prosthesis_diagram(scenario))

@@ -8,7 +8,7 @@ import pytest
 from meshcat_decoder import recorded_animation
 from pydrake.systems.analysis import Simulator
 
-from intentsim.diagrams import meshcat_playback as mp
+from intentsim.diagrams.shared import meshcat_playback as mp
 from intentsim.systems.teleop.teleop_visualizer import TeleopVisualizer
 
 

@@ -6,8 +6,8 @@ from estimator_harness import TOY, assert_outputs_in_range, outputs, state_of, s
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.prosthesis import build_prosthesis_diagram, simulate_prosthesis
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
 from intentsim.systems.prosthesis.nearest_item_estimator import NearestItem
 
 

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from intentsim.diagrams.experiments.prosthesis_hmm_grid import GRIDS, cell_path
-from intentsim.diagrams.experiments.prosthesis_hmm_selection import select_configuration
+from intentsim.diagrams.prosthesis.hmm_grid import GRIDS, cell_path
+from intentsim.diagrams.prosthesis.hmm_selection import select_configuration
 from intentsim.systems.shared.hmm_bank import load_bank
 
 PAPER_GRID = Path(__file__).resolve().parents[1] / "models" / "paper_grid"

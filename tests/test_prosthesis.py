@@ -3,9 +3,9 @@
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
-from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.experiments.prosthesis_dataset import generate_prosthesis_dataset
-from intentsim.diagrams.prosthesis import build_prosthesis_diagram, simulate_prosthesis
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
+from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
 from intentsim.systems.prosthesis import reach_kinematics as rk
 
 
@@ -85,8 +85,7 @@ def test_graphviz_and_exported_ports():
 
 def test_closed_loop_diagram_pre_shapes_and_closes_on_the_oracle():
     """Issue 15 end to end: oracle -> GraspController -> ProstheticHand on a short run."""
-    from intentsim.diagrams import prosthesis as pd
-
+    from intentsim.diagrams.prosthesis import diagram as pd
     scenario = ps.load_prosthesis_scenario(text=(
         "estimator: !Oracle {}\nprefilter: !NoPrefilter {}\n"
         "controller: !GraspController {confidence: 0.6, approach_distance: .inf}\n"
@@ -107,8 +106,7 @@ def test_closed_loop_diagram_pre_shapes_and_closes_on_the_oracle():
 
 
 def test_no_controller_is_the_default_and_builds_no_hand():
-    from intentsim.diagrams import prosthesis as pd
-
+    from intentsim.diagrams.prosthesis import diagram as pd
     built = pd.build_prosthesis_diagram(ps.ProsthesisScenario())
     assert isinstance(built.scenario.controller, ps.NoController)
     assert built.hand is None and not built.diagram.HasOutputPort("grip")
@@ -117,9 +115,8 @@ def test_no_controller_is_the_default_and_builds_no_hand():
 def test_closed_loop_with_the_pf_and_the_default_controller_grasps_on_time():
     """The shipped loop end to end: tracker -> prefilter -> PF -> GraspController (its
     defaults: the minimum-jerk timing on the tracker's palm) -> ProstheticHand."""
-    from intentsim.diagrams import prosthesis as pd
-    from intentsim.diagrams.experiments import grasp_evaluation as grasp
-
+    from intentsim.diagrams.prosthesis import diagram as pd
+    from intentsim.diagrams.prosthesis import grasp_evaluation as grasp
     scenario = ps.load_prosthesis_scenario(text="controller: !GraspController {}\n")
     built = pd.build_prosthesis_diagram(scenario)
     assert built.controller.params.timing == "minimum_jerk"

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from intentsim.diagrams import prosthesis_scenario as ps
 from intentsim.diagrams.commands import cli
-from intentsim.diagrams.experiments import prosthesis_dataset as pd
+from intentsim.diagrams.prosthesis import dataset as pd
+from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.models import model_path
 from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset, validate
 

@@ -5,11 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from intentsim.diagrams import prosthesis_scenario as ps
 from intentsim.diagrams.commands import cli
-from intentsim.diagrams.experiments import prosthesis_evaluation as ev
-from intentsim.diagrams.experiments.prosthesis_dataset import generate_prosthesis_dataset
-from intentsim.diagrams.experiments.prosthesis_hmm_fit import train_bank
+from intentsim.diagrams.prosthesis import evaluation as ev
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
+from intentsim.diagrams.prosthesis.hmm_fit import train_bank
 
 
 @pytest.fixture(scope="module")

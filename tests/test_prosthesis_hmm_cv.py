@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 from test_prosthesis_hmm_fit import FAST, default_scene, synthetic_data
 
-from intentsim.diagrams.experiments import prosthesis_hmm_cv as cv
-from intentsim.diagrams.experiments.folds import stratified_folds, subject_folds
-from intentsim.diagrams.experiments.prosthesis_dataset import generate_prosthesis_dataset
-from intentsim.diagrams.experiments.prosthesis_hmm_fit import (
+from intentsim.diagrams.prosthesis import hmm_cv as cv
+from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
+from intentsim.diagrams.prosthesis.hmm_fit import (
     ESTEPS,
     TrainingOptions,
     derived_seed,
     train_bank,
 )
-from intentsim.diagrams.experiments.prosthesis_hmm_scoring import classification_error
+from intentsim.diagrams.prosthesis.hmm_scoring import classification_error
+from intentsim.diagrams.shared.folds import stratified_folds, subject_folds
 
 
 @pytest.fixture(scope="module")

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from intentsim.diagrams.experiments import prosthesis_hmm_fit as fit
-from intentsim.diagrams.experiments.prosthesis_hmm_cv import ReachData
+from intentsim.diagrams.prosthesis import hmm_fit as fit
+from intentsim.diagrams.prosthesis.hmm_cv import ReachData
 from intentsim.models import read_text
 from intentsim.systems.prosthesis.hmm_features import batch_features
 from intentsim.systems.prosthesis.item_hmm_bank import prefix_log_likelihoods

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from test_prosthesis_hmm_fit import FAST, default_scene, synthetic_data, synthetic_reaches
 
-from intentsim.diagrams.experiments import prosthesis_hmm_grid as gr
-from intentsim.diagrams.experiments.prosthesis_hmm_cv import ReachData
-from intentsim.diagrams.experiments.prosthesis_hmm_fit import TrainingOptions
-from intentsim.diagrams.experiments.prosthesis_hmm_selection import select_configuration
+from intentsim.diagrams.prosthesis import hmm_grid as gr
+from intentsim.diagrams.prosthesis.hmm_cv import ReachData
+from intentsim.diagrams.prosthesis.hmm_fit import TrainingOptions
+from intentsim.diagrams.prosthesis.hmm_selection import select_configuration
 
 TINY = gr.GridSpec("tiny", (1, 3), (1, 2), 1)
 
@@ -184,7 +184,7 @@ def test_a_worker_killed_mid_cell_is_rescheduled(data40, joblib_cells, client, t
 
 
 def test_an_interrupted_client_resumes_from_the_checkpoints(data40, joblib_cells, tmp_path):
-    from intentsim.diagrams.experiments.compute import Engine
+    from intentsim.diagrams.shared.compute import Engine
 
     def interrupt(cell):
         raise KeyboardInterrupt("simulated Ctrl-C")

@@ -10,8 +10,8 @@ from test_prosthesis_hmm_fit import (
     synthetic_reaches,
 )
 
-from intentsim.diagrams.experiments import prosthesis_hmm_scoring as sc
-from intentsim.diagrams.experiments.prosthesis_hmm_fit import train_bank
+from intentsim.diagrams.prosthesis import hmm_scoring as sc
+from intentsim.diagrams.prosthesis.hmm_fit import train_bank
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,7 @@
 
 import pytest
 
-from intentsim.diagrams.experiments import prosthesis_hmm_selection as sel
+from intentsim.diagrams.prosthesis import hmm_selection as sel
 
 
 def grid_cell(fs, n, test, train=0.1):

@@ -1,4 +1,4 @@
-"""The paper's metrics (diagrams/experiments/prosthesis_metrics) against hand-computed values.
+"""The paper's metrics (diagrams/prosthesis/metrics) against hand-computed values.
 
 The toy dataset: K = 3 items, skip = 1 frame, three reaches. Frames are listed
 0-based; "·" marks a frame the basis does not count. Counted frames of a basis
@@ -19,7 +19,7 @@ import math
 import numpy as np
 import pytest
 
-from intentsim.diagrams.experiments import prosthesis_metrics as metrics
+from intentsim.diagrams.prosthesis import metrics
 
 K = 3
 SKIP = 1

@@ -1,10 +1,10 @@
-"""Reach datasets as CSV (diagrams/experiments/reach_csv): round trip and every error path."""
+"""Reach datasets as CSV (diagrams/prosthesis/reach_csv): round trip and every error path."""
 
 import numpy as np
 import pytest
 
-from intentsim.diagrams.experiments import prosthesis_dataset as pd
-from intentsim.diagrams.experiments import reach_csv
+from intentsim.diagrams.prosthesis import dataset as pd
+from intentsim.diagrams.prosthesis import reach_csv
 from intentsim.systems.prosthesis.scene import make_scene
 
 HEADER = "reach,subject,label,t,x,y,z\n"

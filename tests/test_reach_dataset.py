@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from intentsim.diagrams.experiments import prosthesis_dataset as pd
+from intentsim.diagrams.prosthesis import dataset as pd
 from intentsim.systems.prosthesis import reach_dataset as rd
 
 

@@ -1,7 +1,7 @@
 import pytest
 
-from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.scenario_io import ScenarioError, dump_scenario
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.shared.scenario_io import ScenarioError, dump_scenario
 
 
 def test_good_file_with_tags(tmp_path):

@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from intentsim.diagrams import teleop_scenario as ts
-from intentsim.diagrams.teleop import (
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.diagram import (
     build_teleop_diagram,
     logged_signal_names,
     phase_segments,
@@ -121,7 +121,7 @@ def test_phase_segments_and_symbol_events():
 
 
 def test_with_meshcat():
-    from intentsim.diagrams.meshcat_playback import make_meshcat
+    from intentsim.diagrams.shared.meshcat_playback import make_meshcat
 
     meshcat = make_meshcat(port=0)
     scenario = dataclasses.replace(ts.TeleopScenario(), duration=0.2)

@@ -6,10 +6,10 @@ import json
 import numpy as np
 import pytest
 
-from intentsim.diagrams import teleop_scenario as ts
 from intentsim.diagrams.commands import cli
-from intentsim.diagrams.experiments import assistance_evaluation as ae
-from intentsim.diagrams.teleop import build_teleop_diagram, simulate_teleop
+from intentsim.diagrams.teleop import assistance_evaluation as ae
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.diagram import build_teleop_diagram, simulate_teleop
 from intentsim.systems.teleop import operator_planning as op
 from intentsim.systems.teleop.phase_assistance_core import AssistanceLevels
 

@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from intentsim.diagrams import teleop_scenario as ts
 from intentsim.diagrams.commands.cli import main
-from intentsim.diagrams.experiments import teleop_evaluation as te
-from intentsim.diagrams.teleop import TeleopRun
+from intentsim.diagrams.teleop import evaluation as te
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.diagram import TeleopRun
 
 
 def make_run(true, predicted, symbol_times=(), dt=0.1):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from test_teleop_hmm_fit import M, known_sequences
 
-from intentsim.diagrams.experiments import teleop_hmm_cv as tc
+from intentsim.diagrams.teleop import hmm_cv as tc
 
 
 @pytest.fixture(scope="module")

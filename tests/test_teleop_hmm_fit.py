@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hmmlearn import hmm
 
-from intentsim.diagrams.experiments import teleop_hmm_fit as tf
+from intentsim.diagrams.teleop import hmm_fit as tf
 from intentsim.systems.teleop.phase_hmm_classifier import PhaseHmmClassifier
 
 M = 32  # symbols of the synthetic models (256 in the paper; fewer keep Baum-Welch fast)

@@ -5,9 +5,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from intentsim.diagrams import teleop_scenario as ts
-from intentsim.diagrams.experiments import teleop_hmm_recording as tr
-from intentsim.diagrams.teleop import TeleopRun
+from intentsim.diagrams.teleop import hmm_recording as tr
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.diagram import TeleopRun
 
 
 def test_task_sequences():

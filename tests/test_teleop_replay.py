@@ -6,9 +6,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from intentsim.diagrams.experiments import teleop_replay, teleop_window_selection
-from intentsim.diagrams.experiments.teleop_hmm_recording import load_cli_scenario
-from intentsim.diagrams.teleop import build_teleop_diagram, simulate_teleop
+from intentsim.diagrams.teleop import replay as teleop_replay
+from intentsim.diagrams.teleop import window_selection as teleop_window_selection
+from intentsim.diagrams.teleop.diagram import build_teleop_diagram, simulate_teleop
+from intentsim.diagrams.teleop.hmm_recording import load_cli_scenario
 
 
 def _run(windows, min_symbols=0, duration=10.0, seed=5):

@@ -2,8 +2,8 @@
 
 import pytest
 
-from intentsim.diagrams import teleop_scenario as ts
-from intentsim.diagrams.scenario_io import ScenarioError
+from intentsim.diagrams.shared.scenario_io import ScenarioError
+from intentsim.diagrams.teleop import scenario as ts
 from intentsim.models import model_path
 from intentsim.systems.teleop import symbolize as sym
 

@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from intentsim.diagrams import teleop_scenario as ts
 from intentsim.diagrams.commands.cli import main
 from intentsim.diagrams.commands.simulate_teleop import format_run
-from intentsim.diagrams.teleop import TeleopRun
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.diagram import TeleopRun
 
 
 def test_format_run():

@@ -5,13 +5,13 @@ transportation in 8-10"), on the training protocol's first recording."""
 import numpy as np
 import pytest
 
-from intentsim.diagrams.experiments.teleop_hmm_recording import (
+from intentsim.diagrams.teleop.diagram import build_teleop_diagram, simulate_teleop
+from intentsim.diagrams.teleop.hmm_recording import (
     TRAINING_SEED_BASE,
     load_cli_scenario,
     recording_scenario,
     task_sequences,
 )
-from intentsim.diagrams.teleop import build_teleop_diagram, simulate_teleop
 from intentsim.systems.teleop.operator_planning import POSITIONING, TRANSPORT
 
 PAPER_RANGE = {TRANSPORT: (8, 10), POSITIONING: (10, 12)}

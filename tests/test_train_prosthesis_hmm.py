@@ -7,7 +7,7 @@ import pytest
 from test_prosthesis_hmm_fit import default_scene, synthetic_data
 
 from intentsim.diagrams.commands import cli
-from intentsim.diagrams.experiments import prosthesis_hmm_grid as gr
+from intentsim.diagrams.prosthesis import hmm_grid as gr
 from intentsim.systems.prosthesis.item_hmm_bank import load_item_bank
 from intentsim.systems.prosthesis.reach_dataset import validate
 

@@ -10,7 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
-from intentsim.diagrams.experiments.bench import format_results, run_all
+from intentsim.diagrams.prosthesis import bench as prosthesis_bench
+from intentsim.diagrams.shared.bench import format_table, run_cases
+from intentsim.diagrams.teleop import bench as teleop_bench
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,6 +28,15 @@ def run(args: argparse.Namespace) -> int:
         make_parent(args.json).write_text(json.dumps(results, indent=2, default=_jsonable))
         print(f"wrote {args.json}")
     return 0
+
+
+def run_all(quick: bool, progress=print) -> dict:
+    """Every case of both papers, in one process."""
+    return run_cases(prosthesis_bench.CASES + teleop_bench.CASES, quick, progress)
+
+
+def format_results(results: dict) -> str:
+    return format_table(prosthesis_bench.rows(results) + teleop_bench.rows(results))
 
 
 def _jsonable(value):

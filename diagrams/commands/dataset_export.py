@@ -4,7 +4,7 @@
 
     intentsim dataset export D.npz --csv F.csv
 
-Writes :mod:`~intentsim.diagrams.experiments.reach_csv`'s format: columns
+Writes :mod:`~intentsim.diagrams.prosthesis.reach_csv`'s format: columns
 ``reach,subject,label,t,x,y,z,t_arrive``, ``label`` as the 0-based item index,
 floats exact (``repr``), dropped frames as empty cells. ``dataset import
 F.csv --scene ...`` with the dataset's scene gives the same arrays back.
@@ -18,7 +18,7 @@ import argparse
 from pathlib import Path
 
 from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
-from intentsim.diagrams.experiments.reach_csv import write_reach_csv
+from intentsim.diagrams.prosthesis.reach_csv import write_reach_csv
 from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset
 
 

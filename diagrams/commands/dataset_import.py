@@ -5,7 +5,7 @@
     intentsim dataset import FILE.csv --scene SCENE.yaml --out D.npz
 
 The CSV format (columns ``reach,subject,label,t,x,y,z`` and an optional
-``t_arrive``) is in :mod:`~intentsim.diagrams.experiments.reach_csv`. The scene
+``t_arrive``) is in :mod:`~intentsim.diagrams.prosthesis.reach_csv`. The scene
 is a path or the name of a scene shipped in ``intentsim.models``
 (``prosthesis_scene.yaml``); its items are what ``label`` names, and its text
 (as :meth:`~intentsim.systems.prosthesis.scene.Scene.to_yaml` writes it) is
@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
-from intentsim.diagrams.experiments.reach_csv import read_reach_csv
-from intentsim.diagrams.prosthesis_scenario import resolve_scene
+from intentsim.diagrams.prosthesis.reach_csv import read_reach_csv
+from intentsim.diagrams.prosthesis.scenario import resolve_scene
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

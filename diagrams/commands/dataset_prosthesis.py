@@ -6,9 +6,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from intentsim.diagrams import prosthesis_scenario as ps
 from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
-from intentsim.diagrams.experiments.prosthesis_dataset import (
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.dataset import (
     WORLDS,
     describe,
     generate_prosthesis_dataset,

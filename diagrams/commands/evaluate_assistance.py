@@ -9,22 +9,22 @@ import json
 import math
 from pathlib import Path
 
-from intentsim.diagrams import teleop_scenario as ts
 from intentsim.diagrams.commands.evaluate_teleop import _finite
 from intentsim.diagrams.commands.output_paths import (
     check_output_dir,
     check_output_file,
     make_parent,
 )
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.experiments.assistance_evaluation import (
+from intentsim.diagrams.shared import compute
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.assistance_evaluation import (
     CONDITIONS,
     DEFAULT_ASSISTANCE,
     METRICS,
     evaluate_assistance,
 )
-from intentsim.diagrams.experiments.teleop_evaluation import EVALUATION_SEEDS
-from intentsim.diagrams.experiments.teleop_hmm_recording import load_cli_scenario
+from intentsim.diagrams.teleop.evaluation import EVALUATION_SEEDS
+from intentsim.diagrams.teleop.hmm_recording import load_cli_scenario
 
 
 def _seeds(text: str) -> tuple[int, ...]:

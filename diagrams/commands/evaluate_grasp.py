@@ -1,5 +1,5 @@
 """``intentsim evaluate grasp``: how well each estimator drives a prosthetic hand
-(issue 15). See :mod:`~intentsim.diagrams.experiments.grasp_evaluation` for the protocol."""
+(issue 15). See :mod:`~intentsim.diagrams.prosthesis.grasp_evaluation` for the protocol."""
 
 from __future__ import annotations
 
@@ -11,18 +11,18 @@ from pathlib import Path
 
 import numpy as np
 
-from intentsim.diagrams import prosthesis_scenario as ps
 from intentsim.diagrams.commands.output_paths import (
     check_output_dir,
     check_output_file,
     make_parent,
 )
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.experiments import grasp_evaluation as grasp
-from intentsim.diagrams.experiments.prosthesis_dataset import (
+from intentsim.diagrams.prosthesis import grasp_evaluation as grasp
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.dataset import (
     WORLDS,
     generate_prosthesis_dataset,
 )
+from intentsim.diagrams.shared import compute
 from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset
 from intentsim.systems.prosthesis.scene import DEFAULT_GRASP, DEFAULT_WIDTH
 

@@ -1,6 +1,6 @@
 """``intentsim evaluate prosthesis``: score an intent estimator and the baselines.
 
-See :mod:`~intentsim.diagrams.experiments.prosthesis_evaluation` for the protocol.
+See :mod:`~intentsim.diagrams.prosthesis.evaluation` for the protocol.
 """
 
 from __future__ import annotations
@@ -9,15 +9,15 @@ import argparse
 import json
 from pathlib import Path
 
-from intentsim.diagrams import prosthesis_scenario as ps
 from intentsim.diagrams.commands.output_paths import (
     check_output_dir,
     check_output_file,
     make_parent,
 )
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.experiments import prosthesis_evaluation as evaluation
-from intentsim.diagrams.experiments.prosthesis_dataset import generate_prosthesis_dataset
+from intentsim.diagrams.prosthesis import evaluation
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
+from intentsim.diagrams.shared import compute
 from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset
 
 

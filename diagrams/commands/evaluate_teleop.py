@@ -12,9 +12,9 @@ from intentsim.diagrams.commands.output_paths import (
     check_output_file,
     make_parent,
 )
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.experiments.teleop_evaluation import evaluate
-from intentsim.diagrams.experiments.teleop_hmm_recording import load_cli_scenario
+from intentsim.diagrams.shared import compute
+from intentsim.diagrams.teleop.evaluation import evaluate
+from intentsim.diagrams.teleop.hmm_recording import load_cli_scenario
 from intentsim.systems.teleop.phase_hmm_bank import load_phase_bank
 
 

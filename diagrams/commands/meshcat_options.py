@@ -6,8 +6,8 @@ import argparse
 from collections.abc import Callable
 from pathlib import Path
 
-from intentsim.diagrams import meshcat_playback
 from intentsim.diagrams.commands.output_paths import check_output_file
+from intentsim.diagrams.shared import meshcat_playback
 
 
 def _seconds(text: str) -> float:

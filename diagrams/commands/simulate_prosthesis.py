@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from intentsim.diagrams import prosthesis_scenario as ps
 from intentsim.diagrams.commands import meshcat_options
-from intentsim.diagrams.prosthesis import build_prosthesis_diagram, simulate_prosthesis
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
 from intentsim.systems.prosthesis.scene import GRASPS
 
 

@@ -7,15 +7,15 @@ from pathlib import Path
 
 import numpy as np
 
-from intentsim.diagrams import teleop_scenario as ts
 from intentsim.diagrams.commands import meshcat_options
-from intentsim.diagrams.experiments.teleop_evaluation import online_metrics
-from intentsim.diagrams.teleop import (
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.diagram import (
     TeleopRun,
     build_teleop_diagram,
     phase_segments,
     simulate_teleop,
 )
+from intentsim.diagrams.teleop.evaluation import online_metrics
 from intentsim.models import model_path
 from intentsim.systems.teleop.operator_planning import PHASE_NAMES
 

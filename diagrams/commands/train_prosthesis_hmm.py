@@ -1,15 +1,15 @@
 """``intentsim train prosthesis-hmm``: grid, selection and the bank trained on all reaches.
 
-Runs the feature set x N_M grid (:mod:`~intentsim.diagrams.experiments.prosthesis_hmm_grid`),
+Runs the feature set x N_M grid (:mod:`~intentsim.diagrams.prosthesis.hmm_grid`),
 cross-validated with ``--cv item|subject`` folds and the first ``--warmup``
 frames of each reach excluded (the same folds and warm-up as ``intentsim
 evaluate prosthesis``), picks the configuration
-(:mod:`~intentsim.diagrams.experiments.prosthesis_hmm_selection`) and saves the
+(:mod:`~intentsim.diagrams.prosthesis.hmm_selection`) and saves the
 bank trained on the whole dataset
-(:func:`~intentsim.diagrams.experiments.prosthesis_hmm_fit.train_bank`).
+(:func:`~intentsim.diagrams.prosthesis.hmm_fit.train_bank`).
 
 The grid's cells run on ``--jobs`` local processes or on a Dask cluster
-(``--cluster ADDRESS|local:N``, :mod:`~intentsim.diagrams.experiments.compute`);
+(``--cluster ADDRESS|local:N``, :mod:`~intentsim.diagrams.shared.compute`);
 with ``--checkpoint DIR`` every finished cell is a file in DIR, written by the
 worker that computed it, so on a cluster DIR must be a directory shared by the
 workers (same path everywhere); a rerun skips the finished cells.
@@ -27,18 +27,18 @@ from intentsim.diagrams.commands.output_paths import (
     check_output_file,
     make_parent,
 )
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.experiments.folds import CV_MODES, make_folds
-from intentsim.diagrams.experiments.prosthesis_hmm_cv import ReachData
-from intentsim.diagrams.experiments.prosthesis_hmm_fit import as_int, train_bank
-from intentsim.diagrams.experiments.prosthesis_hmm_grid import GRIDS, run_grid, write_json
-from intentsim.diagrams.experiments.prosthesis_hmm_scoring import DEFAULT_WARMUP
-from intentsim.diagrams.experiments.prosthesis_hmm_selection import (
+from intentsim.diagrams.prosthesis.hmm_cv import ReachData
+from intentsim.diagrams.prosthesis.hmm_fit import as_int, train_bank
+from intentsim.diagrams.prosthesis.hmm_grid import GRIDS, run_grid, write_json
+from intentsim.diagrams.prosthesis.hmm_scoring import DEFAULT_WARMUP
+from intentsim.diagrams.prosthesis.hmm_selection import (
     format_cells,
     format_selection,
     plot_grid,
     select_configuration,
 )
+from intentsim.diagrams.shared import compute
+from intentsim.diagrams.shared.folds import CV_MODES, make_folds
 from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset
 
 

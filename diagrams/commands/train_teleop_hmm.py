@@ -1,6 +1,6 @@
 """``intentsim train teleop-hmm``: record, cross-validate, select and save the phase HMMs.
 
-The protocol is :func:`~intentsim.diagrams.experiments.teleop_hmm_cv.train`
+The protocol is :func:`~intentsim.diagrams.teleop.hmm_cv.train`
 (Stefanov et al., section III.B); the bank goes to ``--out`` and the full
 training report (every fold's log-likelihoods and ranks) to ``--json``
 (default: the model path with ``.json``).
@@ -13,9 +13,9 @@ import json
 from pathlib import Path
 
 from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.experiments.teleop_hmm_cv import FOLDS, train
-from intentsim.diagrams.experiments.teleop_hmm_recording import (
+from intentsim.diagrams.shared import compute
+from intentsim.diagrams.teleop.hmm_cv import FOLDS, train
+from intentsim.diagrams.teleop.hmm_recording import (
     SEQUENCES_PER_PHASE,
     load_cli_scenario,
 )

@@ -106,7 +106,7 @@ MIN_FIT_APPROACH = 0.02
 class GraspControllerParams:
     """Tuning of the controller (see the module docstring). The defaults were chosen
     on the training subjects (0–7) of the paper world's default dataset, by the
-    procedure of :mod:`intentsim.diagrams.experiments.grasp_evaluation` (``intentsim
+    procedure of :mod:`intentsim.diagrams.prosthesis.grasp_evaluation` (``intentsim
     evaluate grasp --tune``)."""
 
     #: Least probability of the leading item to act on (pre-shape, close).

@@ -6,14 +6,15 @@ symbol depends only on the symbols so far. So one run of the diagram per seed
 (the operator does not feel the classifier) gives the symbol stream and the
 true phase, and every candidate ``(windows, min_symbols)`` is scored by
 replaying the classifier over that stream
-(:func:`~intentsim.diagrams.experiments.teleop_replay.replayed_run`), not by
+(:func:`~intentsim.diagrams.teleop.replay.replayed_run`), not by
 re-simulating:
 :func:`replay_matches_diagram` checks that the replay reproduces the diagram's
 ``predicted_phase`` sample for sample.
 
 Selection (:func:`select_windows`): the candidate with the highest
-time-weighted recognition rate (:func:`~intentsim.diagrams.experiments.
-teleop_evaluation.online_metrics`) on one-minute runs at the *training* seeds
+time-weighted recognition rate
+(:func:`~intentsim.diagrams.teleop.evaluation.online_metrics`) on one-minute runs
+at the *training* seeds
 (``TRAINING_SEED_BASE + 0, 1, 2``), never on the evaluation seeds; ties
 within :data:`RATE_TOLERANCE` go to the lower mean detection latency.
 """
@@ -25,11 +26,11 @@ import itertools
 
 import numpy as np
 
-from intentsim.diagrams import teleop_scenario as ts
-from intentsim.diagrams.experiments.teleop_evaluation import online_metrics, pooled
-from intentsim.diagrams.experiments.teleop_hmm_recording import TRAINING_SEED_BASE
-from intentsim.diagrams.experiments.teleop_replay import replayed_run
-from intentsim.diagrams.teleop import TeleopRun, build_teleop_diagram, simulate_teleop
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.diagram import TeleopRun, build_teleop_diagram, simulate_teleop
+from intentsim.diagrams.teleop.evaluation import online_metrics, pooled
+from intentsim.diagrams.teleop.hmm_recording import TRAINING_SEED_BASE
+from intentsim.diagrams.teleop.replay import replayed_run
 from intentsim.systems.teleop.phase_hmm_bank import PhaseHmmBank
 
 #: One-minute runs at these seeds choose the windows (training seeds, not evaluation).

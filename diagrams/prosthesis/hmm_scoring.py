@@ -4,7 +4,7 @@ Online predictions (:func:`online_predictions`): after every frame, the argmax
 over classes of the log-likelihood of the prefix seen so far -- the numbers
 the :class:`~intentsim.systems.prosthesis.item_hmm_classifier.ItemHmmClassifier`
 outputs, computed in batch. Scored with
-:mod:`~intentsim.diagrams.experiments.prosthesis_metrics`: per reach the
+:mod:`~intentsim.diagrams.prosthesis.metrics`: per reach the
 fraction of wrong frames on the 100 %, 75 % and 50 % bases, the first
 ``warmup`` frames excluded (default :data:`DEFAULT_WARMUP` = T+Q = 25, the
 particle filter's undecided frames), every reach weighing one.
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from intentsim.diagrams.experiments import prosthesis_metrics as metrics
+from intentsim.diagrams.prosthesis import metrics
 from intentsim.systems.prosthesis.hmm_features import valid_rows
 from intentsim.systems.prosthesis.item_hmm_bank import ItemHmmBank, prefix_log_likelihoods
 

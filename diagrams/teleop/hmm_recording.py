@@ -7,7 +7,7 @@ until both phases have 30 complete tasks; a task's sequence is every symbol
 emitted from its start to the next task's start (the truncated last task of a
 run is dropped). The first 30 of each phase, in recording order, are kept.
 The runs are simulated on ``jobs`` local processes or a Dask ``cluster``
-(:mod:`~intentsim.diagrams.experiments.compute`), as many seeds at a time as
+(:mod:`~intentsim.diagrams.shared.compute`), as many seeds at a time as
 there are workers, and read in seed order: the sequences and the seeds used
 are those of one run after another (at most workers - 1 runs are simulated and
 not needed).
@@ -19,9 +19,9 @@ import copy
 
 import numpy as np
 
-from intentsim.diagrams import teleop_scenario as ts
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.teleop import TeleopRun, build_teleop_diagram, simulate_teleop
+from intentsim.diagrams.shared import compute
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.diagram import TeleopRun, build_teleop_diagram, simulate_teleop
 from intentsim.models import model_path
 
 TRAINING_SEED_BASE = 1000

@@ -31,7 +31,7 @@ import math
 from pathlib import Path
 from typing import Union
 
-from intentsim.diagrams.scenario_io import ScenarioError, load_scenario
+from intentsim.diagrams.shared.scenario_io import ScenarioError, load_scenario
 from intentsim.models import model_path
 from intentsim.systems.prosthesis.baseline_estimators_core import GOAL_INFERENCE_BETA
 from intentsim.systems.prosthesis.grasp_controller_core import GraspControllerParams

@@ -17,8 +17,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from intentsim.diagrams.experiments import prosthesis_metrics as metrics
-from intentsim.diagrams.experiments.figures import pyplot, save_figure
+from intentsim.diagrams.prosthesis import metrics
+from intentsim.diagrams.shared.figures import pyplot, save_figure
 from intentsim.systems.prosthesis.hmm_features import FEATURE_SETS
 
 

@@ -75,8 +75,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.prosthesis import build_prosthesis_diagram, simulate_prosthesis
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
 from intentsim.models import model_path
 from intentsim.systems.prosthesis import reach_kinematics
 from intentsim.systems.prosthesis.reach_dataset import ReachDataset, validate

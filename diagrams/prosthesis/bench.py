@@ -1,8 +1,4 @@
-"""``intentsim bench``: speed, measured as ratios within one run on one machine.
-
-Each case runs a few times after a warm-up and reports medians, with the ratio
-that matters for it (so numbers from different machines compare by their
-ratios, and no timing is ever asserted in the test suite):
+"""The prosthesis paper's bench cases (:mod:`intentsim.diagrams.shared.bench` runs them):
 
 1. particle-filter time step at the paper's M = 100, N = 10, and its headroom
    on the 33 ms camera frame; cost per particle-iteration at M = 1k, 10k, 100k;
@@ -11,37 +7,31 @@ ratios, and no timing is ever asserted in the test suite):
    90-frame palm window (the default timing, run on every frame inside the gate);
 2. online HMM scoring: one incremental forward step of the 4-class bank against
    hmmlearn's ``score`` of the whole prefix, at lengths 100, 1,000, 10,000;
-3. real-time factors: one reach of the prosthesis diagram (PF, no Meshcat), one
-   minute of the teleoperation diagram at 1 kHz, both also while recording
-   Meshcat;
+3. the real-time factor of one reach of the prosthesis diagram (PF), headless
+   and while recording Meshcat;
 4. the paper protocol end to end: ``evaluate prosthesis --estimator pf`` on the
    160 reaches with 1 and 2 worker processes;
 5. HMM grid cells per second on a Dask LocalCluster of 1 and 2 workers, on a
    fixed small grid (:data:`BENCH_GRID`, after the workers have imported
    what a cell needs), and their ratio (skipped without the ``dask`` extra).
-
-``--quick`` shrinks the repetitions, never the cases.
 """
 
 import importlib
-import os
-import platform
 import statistics
 import time
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams import teleop_scenario as ts
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.experiments.prosthesis_dataset import generate_prosthesis_dataset
-from intentsim.diagrams.experiments.prosthesis_evaluation import evaluate
-from intentsim.diagrams.experiments.prosthesis_hmm_cv import ReachData
-from intentsim.diagrams.experiments.prosthesis_hmm_grid import GridSpec, run_grid
-from intentsim.diagrams.meshcat_playback import make_meshcat, start_recording
-from intentsim.diagrams.prosthesis import build_prosthesis_diagram, simulate_prosthesis
-from intentsim.diagrams.teleop import build_teleop_diagram, simulate_teleop
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
+from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
+from intentsim.diagrams.prosthesis.evaluation import evaluate
+from intentsim.diagrams.prosthesis.hmm_cv import ReachData
+from intentsim.diagrams.prosthesis.hmm_grid import GridSpec, run_grid
+from intentsim.diagrams.shared import compute
+from intentsim.diagrams.shared.bench import Case, median_time
+from intentsim.diagrams.shared.meshcat_playback import make_meshcat, start_recording
 from intentsim.models import model_path
 from intentsim.systems.prosthesis import fir_prefilter_core as fir
 from intentsim.systems.prosthesis import grasp_controller_core as controller_core
@@ -55,18 +45,6 @@ from intentsim.systems.prosthesis.particle_filter_core import (
     IntentFilterCore,
     ParticleFilterParams,
 )
-
-
-def median_time(fn, repeats: int, warmup: int = 1) -> float:
-    """Median wall time (s) of ``fn()`` over ``repeats`` runs after ``warmup`` runs."""
-    for _ in range(warmup):
-        fn()
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - start)
-    return statistics.median(samples)
 
 
 def _reach(seed: int = 0):
@@ -196,22 +174,6 @@ def bench_prosthesis_rtf(quick: bool, recording: bool) -> float:
     return built.end_time / seconds
 
 
-def bench_teleop_rtf(quick: bool, recording: bool) -> float:
-    scenario = ts.TeleopScenario(duration=60.0)
-    meshcat = None
-    if recording:
-        meshcat = make_meshcat(port=0)
-    built = build_teleop_diagram(scenario, meshcat=meshcat)
-
-    def once():
-        if meshcat is not None:
-            start_recording(meshcat)
-        simulate_teleop(built, simulator=Simulator(built.diagram))
-
-    seconds = median_time(once, 1 if quick else 3, warmup=0 if quick else 1)
-    return scenario.duration / seconds
-
-
 def bench_eval160(quick: bool) -> dict:
     dataset = generate_prosthesis_dataset(seed=0)
     out = {}
@@ -227,7 +189,7 @@ def bench_eval160(quick: bool) -> dict:
 BENCH_GRID = GridSpec("bench", (1, 2, 3, 4), (2, 4), 1)
 #: Modules a grid cell imports, loaded on every worker before the clock starts.
 CELL_MODULES = ("hmmlearn.hmm", "sklearn.cluster",
-                "intentsim.diagrams.experiments.prosthesis_hmm_grid")
+                "intentsim.diagrams.prosthesis.hmm_grid")
 
 
 def _import_all(names) -> None:
@@ -254,44 +216,29 @@ def bench_grid_cluster(quick: bool) -> dict:
     return {"grid_cells_per_s": rates, "grid_cluster_speedup": rates["2"] / rates["1"]}
 
 
-def machine() -> dict:
-    info = {"python": platform.python_version(), "platform": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
-            "cpus": os.cpu_count()}
-    try:
-        with open("/proc/cpuinfo") as f:
-            names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
-        if names:
-            info["cpu_model"] = names[0]
-    except OSError:
-        pass
-    return info
+def bench_prosthesis_rtfs(quick: bool) -> dict:
+    return {"rtf_prosthesis": bench_prosthesis_rtf(quick, recording=False),
+            "rtf_prosthesis_recording": bench_prosthesis_rtf(quick, recording=True)}
 
 
-def run_all(quick: bool, progress=print) -> dict:
-    results: dict = {"machine": machine(), "quick": quick}
-    progress("particle filter ...")
-    results.update(bench_particle_filter(quick))
-    progress("plane-free particle filter ...")
-    results.update(bench_particle_filter_3d(quick))
-    progress("grasp controller's minimum-jerk fit ...")
-    results.update(bench_grasp_fit(quick))
-    progress("online HMM ...")
-    results.update(bench_hmm(quick))
-    progress("real-time factors ...")
-    results["rtf_prosthesis"] = bench_prosthesis_rtf(quick, recording=False)
-    results["rtf_prosthesis_recording"] = bench_prosthesis_rtf(quick, recording=True)
-    results["rtf_teleop"] = bench_teleop_rtf(quick, recording=False)
-    results["rtf_teleop_recording"] = bench_teleop_rtf(quick, recording=True)
-    progress("paper protocol (160 reaches) with 1 and 2 workers ...")
-    results["eval160_wall_s"] = bench_eval160(quick)
-    progress("HMM grid cells on a LocalCluster of 1 and 2 workers ...")
-    results.update(bench_grid_cluster(quick))
-    return results
+def bench_eval160_wall(quick: bool) -> dict:
+    return {"eval160_wall_s": bench_eval160(quick)}
 
 
-def format_results(r: dict) -> str:
-    rows = [("case", "median", "ratio")]
+CASES: tuple[Case, ...] = (
+    ("particle filter", bench_particle_filter),
+    ("plane-free particle filter", bench_particle_filter_3d),
+    ("grasp controller's minimum-jerk fit", bench_grasp_fit),
+    ("online HMM", bench_hmm),
+    ("prosthesis real-time factors", bench_prosthesis_rtfs),
+    ("paper protocol (160 reaches) with 1 and 2 workers", bench_eval160_wall),
+    ("HMM grid cells on a LocalCluster of 1 and 2 workers", bench_grid_cluster),
+)
+
+
+def rows(r: dict) -> list[tuple[str, str, str]]:
+    """The table's rows of this paper's cases."""
+    rows = []
     rows.append(("PF step, M=100 N=10", f"{r['pf_step_ms']:.3f} ms",
                  f"{r['pf_frame_headroom']:.0f}x headroom on a 33 ms frame"))
     for m, us in r["pf_us_per_particle_iteration"].items():
@@ -309,9 +256,7 @@ def format_results(r: dict) -> str:
                      f"{v['online_step_us']:.1f} us vs {v['rescore_prefix_ms']:.2f} ms",
                      f"{v['speedup']:.0f}x"))
     for key, label in [("rtf_prosthesis", "prosthesis diagram, one reach"),
-                       ("rtf_prosthesis_recording", "prosthesis diagram + Meshcat recording"),
-                       ("rtf_teleop", "teleop diagram, 60 s at 1 kHz"),
-                       ("rtf_teleop_recording", "teleop diagram + Meshcat recording")]:
+                       ("rtf_prosthesis_recording", "prosthesis diagram + Meshcat recording")]:
         rows.append((label, "", f"{r[key]:.1f}x real time"))
     e = r["eval160_wall_s"]
     rows.append(("evaluate PF, 160 reaches", f"{e['1']:.1f} s (1) / {e['2']:.1f} s (2)",
@@ -324,6 +269,4 @@ def format_results(r: dict) -> str:
         else:
             rows.append((label, f"{g['1']:.2f} / {g['2']:.2f} cells/s (1 / 2 workers)",
                          f"{r['grid_cluster_speedup']:.2f}x with 2 workers"))
-    width = [max(len(row[i]) for row in rows) for i in range(3)]
-    return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(row, width, strict=True))
-                     for row in rows)
+    return rows

@@ -2,7 +2,7 @@
 
 Every reach runs through the prosthesis diagram (TrajectoryReplay -> prefilter
 -> estimator), frame by frame, exactly as a live run would; the metrics of
-:mod:`~intentsim.diagrams.experiments.prosthesis_metrics` turn the logged
+:mod:`~intentsim.diagrams.prosthesis.metrics` turn the logged
 predictions into the paper's table. Every table carries the trivial baselines
 (:data:`BASELINES`) scored on the same reaches from the same frame.
 
@@ -18,7 +18,7 @@ Which reaches a method is scored on:
   ``--model`` configuration is trained on the whole ``--dataset``; otherwise
   ``--folds``-fold cross-validation (``--cv item``: folds stratified by item, the
   paper's protocol; ``--cv subject``: no subject in both a training and a test
-  fold, see :mod:`~intentsim.diagrams.experiments.folds`), each fold's bank
+  fold, see :mod:`~intentsim.diagrams.shared.folds`), each fold's bank
   trained on the other folds, the table pooling the held-out predictions.
 
 Which signal each method reads (:func:`method_scenario`): the PF and the
@@ -38,7 +38,7 @@ answer before T+Q samples); the HMM, whose silence is only a convention, is
 run with ``undecided_steps`` equal to a warm-up given explicitly.
 
 Reaches are spread over ``jobs`` local worker processes, or over a Dask
-``cluster`` (:mod:`~intentsim.diagrams.experiments.compute`), in chunks of 4.
+``cluster`` (:mod:`~intentsim.diagrams.shared.compute`), in chunks of 4.
 """
 
 from __future__ import annotations
@@ -51,17 +51,17 @@ from pathlib import Path
 
 import numpy as np
 
-from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.experiments import prosthesis_metrics as metrics
-from intentsim.diagrams.experiments.figures import pyplot, save_figure
-from intentsim.diagrams.experiments.folds import make_folds
-from intentsim.diagrams.experiments.prosthesis_hmm_fit import train_bank
-from intentsim.diagrams.prosthesis import (
+from intentsim.diagrams.prosthesis import metrics
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.prosthesis.diagram import (
     build_prosthesis_diagram,
     make_estimator,
     simulate_prosthesis,
 )
+from intentsim.diagrams.prosthesis.hmm_fit import train_bank
+from intentsim.diagrams.shared import compute
+from intentsim.diagrams.shared.figures import pyplot, save_figure
+from intentsim.diagrams.shared.folds import make_folds
 from intentsim.models import model_path
 from intentsim.systems.prosthesis.item_hmm_bank import load_item_bank
 from intentsim.systems.prosthesis.reach_dataset import ReachDataset
@@ -119,7 +119,7 @@ def run_reaches(scenario: ps.ProsthesisScenario, dataset: ReachDataset, reaches,
                 jobs: int = 1, cluster=None, progress: bool = False,
                 desc: str = "reaches", post_time: float = 0.0) -> list[dict]:
     """Run ``reaches`` in order, on ``jobs`` local processes or a Dask ``cluster``
-    (anything :func:`~intentsim.diagrams.experiments.compute.engine` takes), 4 per task;
+    (anything :func:`~intentsim.diagrams.shared.compute.engine` takes), 4 per task;
     ``post_time`` as :func:`run_reach`'s."""
     reaches = list(reaches)
     scenario = dataclasses.replace(scenario, source=ps.Replay(), meshcat=False)
@@ -251,7 +251,7 @@ def evaluate(dataset: ReachDataset, scenario: ps.ProsthesisScenario, estimator: 
     """Score ``estimator`` and ``baselines`` on the same reaches from the same frame.
 
     The reaches run on ``jobs`` local processes or on ``cluster`` (a Dask
-    cluster, :func:`~intentsim.diagrams.experiments.compute.engine`: one for
+    cluster, :func:`~intentsim.diagrams.shared.compute.engine`: one for
     every method).
 
     Returns the result (the JSON of ``evaluate prosthesis``: the estimator's

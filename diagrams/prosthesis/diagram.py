@@ -44,7 +44,7 @@ from pydrake.systems.primitives import (
     ZeroOrderHold,
 )
 
-from intentsim.diagrams import prosthesis_scenario as ps
+from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.models import model_path
 from intentsim.systems.prosthesis import reach_kinematics
 from intentsim.systems.prosthesis.causal_fir_filter import CausalFirFilter

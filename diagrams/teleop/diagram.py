@@ -9,7 +9,7 @@
          └─ true_phase ─▶ (oracle) ─▶ [assistance slot] ─assistance──┘  [classifier slot] ─▶ phase
                                             ▲─────────── predicted_phase, phase_probabilities ─┘
 
-:func:`build_teleop_diagram` takes a :class:`~intentsim.diagrams.teleop_scenario.TeleopScenario`
+:func:`build_teleop_diagram` takes a :class:`~intentsim.diagrams.teleop.scenario.TeleopScenario`
 and returns a :class:`TeleopDiagram` (the diagram, its named systems and
 loggers); :func:`simulate_teleop` runs it and returns the logs as arrays
 (:class:`TeleopRun`), as the prosthesis builder and runner do.
@@ -56,7 +56,7 @@ from pydrake.systems.primitives import (
     VectorLogSink,
 )
 
-from intentsim.diagrams import teleop_scenario as ts
+from intentsim.diagrams.teleop import scenario as ts
 from intentsim.models import model_path
 from intentsim.systems.teleop.admittance_haptic_interface import AdmittanceHapticInterface
 from intentsim.systems.teleop.haptic_symbolizer import HapticSymbolizer

@@ -1,8 +1,8 @@
 """The prosthesis HMM training grid: feature sets x N_M, cross-validated, checkpointed.
 
 :func:`run_grid` cross-validates every cell of a :class:`GridSpec`
-(:func:`~intentsim.diagrams.experiments.prosthesis_hmm_cv.cross_validate`) on
-an :class:`~intentsim.diagrams.experiments.compute.Engine`: ``jobs`` local
+(:func:`~intentsim.diagrams.prosthesis.hmm_cv.cross_validate`) on
+an :class:`~intentsim.diagrams.shared.compute.Engine`: ``jobs`` local
 processes (joblib's active backend), or a Dask cluster (``cluster="local:N"``,
 a scheduler address or a ``distributed.Client``), the most expensive cells
 (largest N_M) first.
@@ -24,7 +24,7 @@ Seeds are a function of (seed, feature set, N_M, fold) only, so a resumed or
 rescheduled grid equals an uninterrupted one, on any engine.
 
 Cost (default dataset of 160 reaches, 5 folds, on a shared 2-core machine;
-:mod:`~intentsim.diagrams.experiments.prosthesis_hmm_fit` "Cost" has the
+:mod:`~intentsim.diagrams.prosthesis.hmm_fit` "Cost" has the
 per-cell measurements): ``quick`` (N_B = 2) takes about 1.5 core-minutes with
 the default batched E-step (4.5 with hmmlearn's); ``paper`` extrapolates to
 about 12 core-hours (81 with hmmlearn's): about 6 h on 2 free cores, and about
@@ -44,15 +44,15 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.experiments.folds import CV_MODES
-from intentsim.diagrams.experiments.prosthesis_hmm_cv import ReachData, cross_validate
-from intentsim.diagrams.experiments.prosthesis_hmm_fit import (
+from intentsim.diagrams.prosthesis.hmm_cv import ReachData, cross_validate
+from intentsim.diagrams.prosthesis.hmm_fit import (
     DEFAULT_OPTIONS,
     TrainingOptions,
     as_int,
 )
-from intentsim.diagrams.experiments.prosthesis_hmm_scoring import DEFAULT_WARMUP
+from intentsim.diagrams.prosthesis.hmm_scoring import DEFAULT_WARMUP
+from intentsim.diagrams.shared import compute
+from intentsim.diagrams.shared.folds import CV_MODES
 from intentsim.systems.shared.hmm_bank import default_file_mode
 
 #: Version of the checkpoint cell files (part of every cell's fingerprint).
@@ -156,7 +156,7 @@ def run_grid(data: ReachData, grid: GridSpec, *, checkpoint: Path | None = None,
     on a cluster the directory must be shared by the workers) and by this
     process if it is not there yet, then ``on_cell_done(cell)`` is called.
     ``jobs`` local processes, or ``cluster``
-    (:class:`~intentsim.diagrams.experiments.compute.Engine`) runs the cells.
+    (:class:`~intentsim.diagrams.shared.compute.Engine`) runs the cells.
     """
     jobs = as_int(jobs, "jobs")
     warmup = as_int(warmup, "warmup", minimum=0)

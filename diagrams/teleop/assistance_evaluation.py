@@ -6,7 +6,7 @@ Five conditions, the same operators and tasks (seeds), the same diagram:
 - ``recognised``: ``!PhaseAssistance {source: recognised}`` driven by the
   four-signal classifier with the shipped model;
 - ``motion_only``: the same, driven by the motion-only symbols and model
-  (section IV.B's comparison, :meth:`~intentsim.diagrams.teleop_scenario.Symbolizer.motion_only`);
+  (section IV.B's comparison, :meth:`~intentsim.diagrams.teleop.scenario.Symbolizer.motion_only`);
 - ``always_on``: ``!PhaseAssistance {source: always}``: the transport levels held on
   from start to end, no recognition (the trivial baseline: does deciding the phase
   buy anything over never switching the help off? Transport's levels, because
@@ -15,7 +15,7 @@ Five conditions, the same operators and tasks (seeds), the same diagram:
 - ``oracle``: ``!PhaseAssistance {source: true_phase}``: the operator's true phase.
 
 Each condition runs the online protocol of :mod:`teleop_evaluation`
-(:func:`~intentsim.diagrams.experiments.teleop_evaluation.online_runs`: one-minute
+(:func:`~intentsim.diagrams.teleop.evaluation.online_runs`: one-minute
 runs, logged every 1 ms) on ``EVALUATION_SEEDS``.
 
 **Per movement** (a task: from its start to the next task's start; the last,
@@ -127,16 +127,16 @@ from pathlib import Path
 
 import numpy as np
 
-from intentsim.diagrams import teleop_scenario as ts
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.experiments.figures import pyplot, save_figure
-from intentsim.diagrams.experiments.teleop_evaluation import (
+from intentsim.diagrams.shared import compute
+from intentsim.diagrams.shared.figures import pyplot, save_figure
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.diagram import TeleopRun, phase_segments
+from intentsim.diagrams.teleop.evaluation import (
     EVALUATION_SEEDS,
     online_metrics,
     online_runs,
     plot_phases,
 )
-from intentsim.diagrams.teleop import TeleopRun, phase_segments
 from intentsim.systems.teleop.operator_planning import POSITIONING, TRANSPORT
 from intentsim.systems.teleop.phase_assistance_core import AssistanceLevels
 

@@ -4,7 +4,7 @@ Every reach of a dataset runs through the prosthesis diagram with
 ``controller: !GraspController`` (TrajectoryReplay -> prefilter -> estimator ->
 GraspController -> ProstheticHand), for each estimator, with the estimator's own
 scenario settings and input signal from
-:func:`~intentsim.diagrams.experiments.prosthesis_evaluation.method_scenario` (its
+:func:`~intentsim.diagrams.prosthesis.evaluation.method_scenario` (its
 METHODS table), and for the **oracle** (``estimator: !Oracle {}``: the true item
 and the true time to arrive; its controller always has ``timing: estimate``,
 :func:`oracle_controller`, so that it stays the upper bound whatever timing the
@@ -113,10 +113,10 @@ from pathlib import Path
 
 import numpy as np
 
-from intentsim.diagrams import prosthesis_scenario as ps
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.experiments import prosthesis_evaluation as evaluation
-from intentsim.diagrams.experiments.figures import pyplot, save_figure
+from intentsim.diagrams.prosthesis import evaluation
+from intentsim.diagrams.prosthesis import scenario as ps
+from intentsim.diagrams.shared import compute
+from intentsim.diagrams.shared.figures import pyplot, save_figure
 from intentsim.systems.prosthesis import grasp_controller_core as controller_core
 from intentsim.systems.prosthesis import prosthetic_hand_core as hand_core
 from intentsim.systems.prosthesis.reach_dataset import ReachDataset

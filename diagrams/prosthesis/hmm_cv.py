@@ -1,14 +1,14 @@
 """Cross-validating one prosthesis HMM configuration (one cell of the training grid).
 
-Folds come from :func:`~intentsim.diagrams.experiments.folds.make_folds`, the
+Folds come from :func:`~intentsim.diagrams.shared.folds.make_folds`, the
 same as ``intentsim evaluate prosthesis`` draws: ``cv="item"`` (the default)
-stratifies by item (:func:`~intentsim.diagrams.experiments.folds.stratified_folds`;
+stratifies by item (:func:`~intentsim.diagrams.shared.folds.stratified_folds`;
 a subject's reaches then appear in training and test folds, as the paper does
 not say otherwise), ``cv="subject"`` holds out whole subjects. In every fold a
 bank is trained on the other folds
-(:func:`~intentsim.diagrams.experiments.prosthesis_hmm_fit.train_bank`, seed a
+(:func:`~intentsim.diagrams.prosthesis.hmm_fit.train_bank`, seed a
 function of (seed, feature set, N_M, fold)) and scored on its training and test
-reaches (:func:`~intentsim.diagrams.experiments.prosthesis_hmm_scoring.classification_error`,
+reaches (:func:`~intentsim.diagrams.prosthesis.hmm_scoring.classification_error`,
 the first ``warmup`` frames excluded). Reported errors are means over folds.
 """
 
@@ -20,18 +20,18 @@ import time
 
 import numpy as np
 
-from intentsim.diagrams.experiments import prosthesis_metrics as metrics
-from intentsim.diagrams.experiments.folds import make_folds
-from intentsim.diagrams.experiments.prosthesis_hmm_fit import (
+from intentsim.diagrams.prosthesis import metrics
+from intentsim.diagrams.prosthesis.hmm_fit import (
     DEFAULT_OPTIONS,
     TrainingOptions,
     derived_seed,
     train_bank,
 )
-from intentsim.diagrams.experiments.prosthesis_hmm_scoring import (
+from intentsim.diagrams.prosthesis.hmm_scoring import (
     DEFAULT_WARMUP,
     classification_error,
 )
+from intentsim.diagrams.shared.folds import make_folds
 
 
 @dataclasses.dataclass

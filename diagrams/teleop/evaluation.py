@@ -58,23 +58,23 @@ from pathlib import Path
 
 import numpy as np
 
-from intentsim.diagrams import teleop_scenario as ts
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.experiments.figures import pyplot, save_figure
-from intentsim.diagrams.experiments.teleop_hmm_cv import cross_validate, select_state_count
-from intentsim.diagrams.experiments.teleop_hmm_recording import (
-    TRAINING_SEED_BASE,
-    record_phase_sequences,
-    recording_scenario,
-    task_sequences,
-)
-from intentsim.diagrams.experiments.teleop_replay import replayed_run, scenario_bank
-from intentsim.diagrams.teleop import (
+from intentsim.diagrams.shared import compute
+from intentsim.diagrams.shared.figures import pyplot, save_figure
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.diagram import (
     TeleopRun,
     build_teleop_diagram,
     phase_segments,
     simulate_teleop,
 )
+from intentsim.diagrams.teleop.hmm_cv import cross_validate, select_state_count
+from intentsim.diagrams.teleop.hmm_recording import (
+    TRAINING_SEED_BASE,
+    record_phase_sequences,
+    recording_scenario,
+    task_sequences,
+)
+from intentsim.diagrams.teleop.replay import replayed_run, scenario_bank
 from intentsim.systems.teleop.admittance_haptic_interface import AdmittanceHapticInterface
 from intentsim.systems.teleop.operator_planning import PHASE_NAMES
 from intentsim.systems.teleop.phase_hmm_bank import DEFAULT_WINDOWS as PAPER_WINDOWS
@@ -254,7 +254,7 @@ def online_runs(scenario: ts.TeleopScenario, seeds=EVALUATION_SEEDS, progress=No
                 jobs: int = 1, cluster=None) -> list[TeleopRun]:
     """The scenario (with its classifier) for each seed, logged at the haptic rate, on
     ``jobs`` local processes or a Dask ``cluster``
-    (:func:`~intentsim.diagrams.experiments.compute.engine`); in seed order."""
+    (:func:`~intentsim.diagrams.shared.compute.engine`); in seed order."""
     runs = []
     with compute.engine(jobs, cluster) as engine:
         model_file = None
@@ -299,7 +299,7 @@ def evaluate(scenario: ts.TeleopScenario, *, model: str | None = None,
     """The whole evaluation; returns the JSON report (figures written if ``figures``).
 
     Recording runs, fits and online runs go to ``jobs`` local processes or a Dask
-    ``cluster`` (:mod:`~intentsim.diagrams.experiments.compute`); the steady-state
+    ``cluster`` (:mod:`~intentsim.diagrams.shared.compute`); the steady-state
     recording and the real-time factor are measured here.
     """
     with compute.engine(jobs, cluster) as engine:

@@ -27,7 +27,7 @@ import dataclasses
 from pathlib import Path
 from typing import Union
 
-from intentsim.diagrams.scenario_io import ScenarioError, load_scenario
+from intentsim.diagrams.shared.scenario_io import ScenarioError, load_scenario
 from intentsim.systems.teleop import symbolize as sym
 from intentsim.systems.teleop.haptic_friction import InterfaceParameters
 from intentsim.systems.teleop.operator_planning import OperatorParameters
@@ -158,7 +158,7 @@ class PhaseAssistance:
     gain seeds: friction compensation 0.75 in both phases, no added damping (damping
     made positioning slower there), so the decision matters by being made (none while
     undecided), and ``source: always`` does as well as the oracle with them; see
-    :mod:`intentsim.diagrams.experiments.assistance_evaluation`.
+    :mod:`intentsim.diagrams.teleop.assistance_evaluation`.
     """
 
     source: str = "recognised"

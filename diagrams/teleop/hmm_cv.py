@@ -1,7 +1,7 @@
 """Cross-validating and selecting the teleoperation phase HMMs (Stefanov et al., section III.B).
 
 ``intentsim train teleop-hmm`` records phase sequences by simulation
-(:mod:`~intentsim.diagrams.experiments.teleop_hmm_recording`), cross-validates
+(:mod:`~intentsim.diagrams.teleop.hmm_recording`), cross-validates
 3, 4 and 5 states, checks the transition matrices' rank, and trains the bank on
 all sequences with the count selected here (:func:`train`). Protocol, as the
 paper has it:
@@ -9,7 +9,7 @@ paper has it:
 - **Cross-validation**: threefold, each phase's 30 sequences in 3 groups of
   10 in recording order; for each group and each state count in (3, 4, 5),
   both phase models are trained on the other two groups
-  (:func:`~intentsim.diagrams.experiments.teleop_hmm_fit.fit_phase_hmm`) and
+  (:func:`~intentsim.diagrams.teleop.hmm_fit.fit_phase_hmm`) and
   validated on this one by the forward probability of each whole sequence
   (smoothed emissions, as the online classifier scores them). Accuracy: the
   fraction of validation sequences whose own phase's model gives the larger
@@ -28,7 +28,7 @@ paper has it:
 
 The Baum-Welch fits (state counts x folds x phases, then the final two) are
 independent and run on ``jobs`` local processes or a Dask ``cluster``
-(:mod:`~intentsim.diagrams.experiments.compute`), as do the recording runs;
+(:mod:`~intentsim.diagrams.shared.compute`), as do the recording runs;
 every fit's seed is a function of (seed, states, fold, phase), so the report
 does not depend on where they ran.
 """
@@ -37,9 +37,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from intentsim.diagrams import teleop_scenario as ts
-from intentsim.diagrams.experiments import compute
-from intentsim.diagrams.experiments.teleop_hmm_fit import (
+from intentsim.diagrams.shared import compute
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.hmm_fit import (
     MAX_ITERATIONS,
     RESTARTS,
     TOLERANCE,
@@ -48,7 +48,7 @@ from intentsim.diagrams.experiments.teleop_hmm_fit import (
     make_bank,
     score_sequences,
 )
-from intentsim.diagrams.experiments.teleop_hmm_recording import (
+from intentsim.diagrams.teleop.hmm_recording import (
     SEQUENCES_PER_PHASE,
     TRAINING_SEED_BASE,
     record_phase_sequences,

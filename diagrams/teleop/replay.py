@@ -14,8 +14,8 @@ import dataclasses
 
 import numpy as np
 
-from intentsim.diagrams import teleop_scenario as ts
-from intentsim.diagrams.teleop import TeleopRun, build_teleop_diagram
+from intentsim.diagrams.teleop import scenario as ts
+from intentsim.diagrams.teleop.diagram import TeleopRun, build_teleop_diagram
 from intentsim.systems.teleop.phase_hmm_bank import PhaseHmmBank, initial_phase_state, teleop_step
 
 #: The symbol emitted at tick t is read by the classifier at t + 1 ms and logged at
