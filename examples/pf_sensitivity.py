@@ -24,6 +24,7 @@ import numpy as np
 from intentsim.diagrams.prosthesis import evaluation
 from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
+from intentsim.diagrams.shared import compute
 from intentsim.systems.prosthesis.reach_dataset import validate
 from intentsim.systems.prosthesis.tracker_model import TrackerParams
 
@@ -67,7 +68,9 @@ def evaluate_variant(name: str, reaches: int, seed: int, jobs: int) -> dict:
     dataset = protocol_dataset(reaches, seed, ideal)
     estimator = dataclasses.replace(ps.ParticleFilter(), **overrides)
     scenario = ps.ProsthesisScenario(prefilter=prefilter, estimator=estimator)
-    table, _ = evaluation.evaluate(dataset, scenario, "pf", baselines=(), jobs=jobs)
+    with compute.Engine(jobs) as engine:
+        table, _ = evaluation.evaluate(
+            evaluation.EvaluationRequest("pf", dataset, scenario, baselines=()), engine)
     return table
 
 

@@ -23,6 +23,7 @@ import numpy as np
 from intentsim.diagrams.prosthesis import evaluation
 from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
+from intentsim.diagrams.shared import compute
 from intentsim.diagrams.shared.folds import make_folds
 from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset
 
@@ -33,13 +34,14 @@ WARMUP = 25
 
 def grid_runs(dataset, jobs: int) -> dict[tuple[float, float], list[dict]]:
     runs = {}
-    for sigma, cap in itertools.product(REGION_STDS, CAPS):
-        estimator = dataclasses.replace(ps.ParticleFilter(), trajectory_std=[sigma, sigma],
-                                        max_time_to_arrive=cap)
-        scenario = ps.ProsthesisScenario(estimator=estimator)
-        runs[sigma, cap] = evaluation.run_reaches(scenario, dataset, range(dataset.num_reaches),
-                                                  jobs=jobs)
-        print(f"  ran Σ_r {sigma:.2f} m, cap {cap:.1f} s", flush=True)
+    with compute.Engine(jobs) as engine:
+        for sigma, cap in itertools.product(REGION_STDS, CAPS):
+            estimator = dataclasses.replace(ps.ParticleFilter(), trajectory_std=[sigma, sigma],
+                                            max_time_to_arrive=cap)
+            scenario = ps.ProsthesisScenario(estimator=estimator)
+            runs[sigma, cap] = evaluation.run_reaches(scenario, dataset,
+                                                      range(dataset.num_reaches), engine)
+            print(f"  ran Σ_r {sigma:.2f} m, cap {cap:.1f} s", flush=True)
     return runs
 
 

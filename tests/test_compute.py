@@ -173,7 +173,7 @@ def test_evaluation_reaches_on_a_cluster_equal_the_local_runs(client, tmp_path):
     scenario = ev.method_scenario("hmm", ps.ProsthesisScenario(estimator=ps.HmmBank(
         model=str(path))))
     local = ev.run_reaches(scenario, dataset, [4, 0, 5])
-    remote = ev.run_reaches(scenario, dataset, [4, 0, 5], cluster=client)
+    remote = ev.run_reaches(scenario, dataset, [4, 0, 5], compute.Engine(cluster=client))
     assert [r["reach"] for r in remote] == [4, 0, 5]
     for a, b in zip(local, remote, strict=True):
         np.testing.assert_array_equal(a["predicted"], b["predicted"])

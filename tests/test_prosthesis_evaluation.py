@@ -10,6 +10,13 @@ from intentsim.diagrams.prosthesis import evaluation as ev
 from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
 from intentsim.diagrams.prosthesis.hmm_fit import train_bank
+from intentsim.diagrams.shared import compute
+
+
+def evaluate(dataset, estimator, scenario=None, **options):
+    request = ev.EvaluationRequest(estimator, dataset, scenario or ps.ProsthesisScenario(),
+                                   **options)
+    return ev.evaluate(request)
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +37,7 @@ def small_model(dataset, tmp_path_factory):
 
 
 def test_pf_table_carries_the_baselines_on_the_same_reaches(dataset):
-    result, runs = ev.evaluate(dataset, ps.ProsthesisScenario(), "pf")
+    result, runs = evaluate(dataset, "pf")
     assert set(result["baselines"]) == {"nearest", "heading", "goal-inference"}
     # the PF's T+Q is the largest declared warm-up, so every method is scored from frame 25
     assert result["warmup"] == 25 == max(result["declared_warmup"].values())
@@ -47,8 +54,7 @@ def test_pf_table_carries_the_baselines_on_the_same_reaches(dataset):
 def test_warmup_excludes_short_reaches_and_names_them(dataset):
     lengths = np.diff(dataset.offsets)
     warmup = int(np.sort(lengths)[1])  # the two shortest reaches have no frame left
-    result, _ = ev.evaluate(dataset, ps.ProsthesisScenario(), "nearest", warmup=warmup,
-                            baselines=())
+    result, _ = evaluate(dataset, "nearest", warmup=warmup, baselines=())
     excluded = [int(r) for r in np.flatnonzero(lengths <= warmup)]
     assert result["excluded_reaches"] == excluded and result["n_excluded"] >= 2
     assert result["reaches_counted"]["100"] == dataset.num_reaches - len(excluded)
@@ -56,7 +62,7 @@ def test_warmup_excludes_short_reaches_and_names_them(dataset):
 
 
 def test_a_baseline_alone_uses_its_own_warmup(dataset):
-    result, _ = ev.evaluate(dataset, ps.ProsthesisScenario(), "nearest", baselines=())
+    result, _ = evaluate(dataset, "nearest", baselines=())
     assert result["warmup"] == result["declared_warmup"]["nearest"] < 25
 
 
@@ -70,8 +76,8 @@ def test_subject_cv_tests_every_reach_once_on_banks_that_never_saw_its_subject(
         return original(data, reaches, config, seed, path, **kwargs)
 
     monkeypatch.setattr(ev, "_train_on", spy)
-    result, runs = ev.evaluate(dataset, ps.ProsthesisScenario(), "hmm", model=small_model,
-                               cv="subject", folds=3, baselines=())
+    result, runs = evaluate(dataset, "hmm", model=small_model, cv="subject", folds=3,
+                            baselines=())
     assert result["cv"] == "subject" and result["hmm_config"]["folds"] == 3
     assert [r["reach"] for r in runs["hmm"]] == list(range(dataset.num_reaches))
     # three folds, each trained on two subjects: every subject held out exactly once
@@ -84,39 +90,61 @@ def test_trained_model_is_scored_without_training(dataset, small_model, monkeypa
 
     monkeypatch.setattr(ev, "_train_on", fail)
     monkeypatch.setattr(ev, "train_bank", fail)
-    result, runs = ev.evaluate(dataset, ps.ProsthesisScenario(), "hmm",
-                               trained_model=small_model, baselines=())
+    result, runs = evaluate(dataset, "hmm", trained_model=small_model, baselines=())
     assert result["hmm_config"] == {"trained_model": str(small_model)}
     assert len(runs["hmm"]) == dataset.num_reaches
 
 
 def test_test_file_trains_on_the_dataset_and_scores_the_test_set(dataset, small_model):
     train, test = dataset.subset(range(8)), dataset.subset(range(8, 12))
-    result, runs = ev.evaluate(train, ps.ProsthesisScenario(), "hmm", model=small_model,
-                               test=test, warmup=5)
+    result, runs = evaluate(train, "hmm", model=small_model, test=test, warmup=5)
     assert result["n_reaches"] == 4 and result["warmup"] == 5
     assert all(len(r) == 4 for r in runs.values())
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"estimator": "hmm", "cv": "item", "trained_model": "x.npz"}, "--cv"),
-    ({"estimator": "pf", "model": "x.npz"}, "HMM bank"),
-    ({"estimator": "hmm", "model": "a.npz", "trained_model": "b.npz"}, "not both"),
-    ({"estimator": "pf", "warmup": -1}, "--warmup"),
-    ({"estimator": "hmm", "folds": 0}, "--folds"),
-    ({"estimator": "hmm", "folds": 500}, "at most"),
-    ({"estimator": "kalman"}, "unknown estimator"),
+@pytest.mark.parametrize("kwargs, field, message", [
+    ({"estimator": "hmm", "cv": "item", "trained_model": "x.npz"}, "cv", "held-out"),
+    ({"estimator": "pf", "model": "x.npz"}, "model", "HMM bank"),
+    ({"estimator": "pf", "trained_model": "x.npz"}, "trained_model", "HMM bank"),
+    ({"estimator": "hmm", "model": "a.npz", "trained_model": "b.npz"}, "model", "not both"),
+    ({"estimator": "pf", "warmup": -1}, "warmup", ">= 0"),
+    ({"estimator": "hmm", "folds": 0}, "folds", ">= 2"),
+    ({"estimator": "hmm", "folds": 500}, "folds", "at most"),
+    ({"estimator": "kalman"}, "estimator", "unknown estimator"),
+    ({"estimator": "pf", "baselines": ("kalman",)}, "baselines", "kalman"),
 ])
-def test_bad_combinations_are_errors(dataset, kwargs, message):
+def test_bad_requests_are_refused_when_made(dataset, kwargs, field, message, monkeypatch):
+    monkeypatch.setattr(ev, "run_reaches", None)  # nothing may run
     estimator = kwargs.pop("estimator")
-    with pytest.raises(ValueError, match=message):
-        ev.evaluate(dataset, ps.ProsthesisScenario(), estimator, baselines=(), **kwargs)
+    kwargs.setdefault("baselines", ())
+    with pytest.raises(ev.RequestError, match=message) as error:
+        ev.EvaluationRequest(estimator, dataset, **kwargs)
+    assert error.value.field == field
+    # the library names its fields, a command its flags
+    assert str(error.value).startswith(f"{field}: ")
+    assert error.value.as_option().startswith(f"--{field.replace('_', '-')}: ")
 
 
 def test_a_config_naming_another_estimator_is_an_error(dataset):
     scenario = ps.ProsthesisScenario(estimator=ps.HmmBank())
-    with pytest.raises(ValueError, match="HmmBank.*'pf'"):
-        ev.evaluate(dataset, scenario, "pf", baselines=())
+    with pytest.raises(ev.RequestError, match="HmmBank.*'pf'"):
+        ev.EvaluationRequest("pf", dataset, scenario, baselines=())
+
+
+def test_one_engine_runs_every_method(dataset, monkeypatch):
+    """The engine given is the one every method's reaches run on (none is made inside)."""
+    engine = compute.Engine(1)
+    used = []
+    original = ev.run_reaches
+
+    def spy(scenario, data, reaches, eng=None, **kwargs):
+        used.append(eng)
+        return original(scenario, data, reaches, eng, **kwargs)
+
+    monkeypatch.setattr(ev, "run_reaches", spy)
+    evaluate_request = ev.EvaluationRequest("nearest", dataset, baselines=("heading",))
+    ev.evaluate(evaluate_request, engine)
+    assert used == [engine, engine]
 
 
 def test_cli_writes_the_json_keys(dataset, tmp_path, capsys):

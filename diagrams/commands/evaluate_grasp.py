@@ -16,6 +16,7 @@ from intentsim.diagrams.commands.output_paths import (
     check_output_file,
     make_parent,
 )
+from intentsim.diagrams.prosthesis import evaluation
 from intentsim.diagrams.prosthesis import grasp_evaluation as grasp
 from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.dataset import (
@@ -92,7 +93,7 @@ def _check_reach(reach: int, num_reaches: int) -> None:
 
 def run(args: argparse.Namespace) -> int:
     methods = grasp.parse_methods(args.estimator)
-    engine = compute.from_args(args)
+    engine = compute.from_args(args, progress=True)
     check_output_file(args.json, "--json")
     check_output_dir(args.figures, "--figures")
     if args.folds < 2:
@@ -109,9 +110,11 @@ def run(args: argparse.Namespace) -> int:
         dataset = generate_prosthesis_dataset(world=world, seed=0, progress=True)
     _check_reach(args.reach, dataset.num_reaches)
     with engine:
-        result, runs = grasp.evaluate(dataset, scenario, methods, world=world,
-                                      folds=args.folds, seed=args.seed, jobs=engine.jobs,
-                                      cluster=engine, progress=True)
+        try:
+            result, runs = grasp.evaluate(dataset, scenario, methods, world=world,
+                                          folds=args.folds, seed=args.seed, engine=engine)
+        except evaluation.RequestError as e:
+            raise ValueError(e.as_option()) from None
     result["dataset"] = str(args.dataset) if args.dataset else "generated (seed 0)"
     print(grasp.format_table(result))
     if args.tune:

@@ -51,7 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    engine = compute.from_args(args)
+    engine = compute.from_args(args, progress=True)
     check_output_file(args.json, "--json")
     check_output_dir(args.figures, "--figures")
     scenario = ps.load_prosthesis_scenario(args.config)
@@ -60,12 +60,15 @@ def run(args: argparse.Namespace) -> int:
     test = load_reach_dataset(args.test) if args.test else None
     if args.trained_model is not None and not args.trained_model.is_file():
         raise ValueError(f"--trained-model {args.trained_model}: no such model file")
-    with engine:
-        result, runs = evaluation.evaluate(
-            dataset, scenario, args.estimator, test=test, model=args.model,
+    try:
+        request = evaluation.EvaluationRequest(
+            args.estimator, dataset, scenario, test=test, model=args.model,
             trained_model=args.trained_model, cv=args.cv, folds=args.folds, warmup=args.warmup,
-            baselines=() if args.no_baselines else evaluation.BASELINES, seed=args.seed,
-            jobs=engine.jobs, cluster=engine, progress=True)
+            baselines=() if args.no_baselines else evaluation.BASELINES, seed=args.seed)
+    except evaluation.RequestError as e:
+        raise ValueError(e.as_option()) from None
+    with engine:
+        result, runs = evaluation.evaluate(request, engine)
     result["dataset"] = str(args.dataset) if args.dataset else "generated (seed 0)"
     result["test_dataset"] = str(args.test) if args.test else None
     print(evaluation.format_table(result))
@@ -73,8 +76,8 @@ def run(args: argparse.Namespace) -> int:
         make_parent(args.json).write_text(json.dumps(result, indent=2))
         print(f"wrote {args.json}")
     if args.figures:
-        scored = test or dataset
-        for path in evaluation.write_figures(args.figures, result, runs[args.estimator], scored,
+        for path in evaluation.write_figures(args.figures, result, runs[args.estimator],
+                                             request.scored,
                                              args.estimator, result["warmup"]):
             print(f"wrote {path}")
     return 0

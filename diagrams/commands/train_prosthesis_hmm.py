@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         make_folds(args.cv, data.labels, data.subjects, args.folds, args.seed,
                    num_items=dataset.scene.num_items)
     except ValueError as e:
-        raise ValueError(f"{args.dataset}: {e}") from None
+        raise ValueError(f"{args.dataset}: --folds {args.folds} --cv {args.cv}: {e}") from None
     start = time.perf_counter()
     with engine:
         cells = run_grid(data, grid, checkpoint=args.checkpoint, cluster=engine,

@@ -26,7 +26,7 @@ from pydrake.systems.analysis import Simulator
 from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
 from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
-from intentsim.diagrams.prosthesis.evaluation import evaluate
+from intentsim.diagrams.prosthesis.evaluation import EvaluationRequest, evaluate
 from intentsim.diagrams.prosthesis.hmm_cv import ReachData
 from intentsim.diagrams.prosthesis.hmm_grid import GridSpec, run_grid
 from intentsim.diagrams.shared import compute
@@ -179,7 +179,8 @@ def bench_eval160(quick: bool) -> dict:
     out = {}
     for workers in (1, 2):
         start = time.perf_counter()
-        evaluate(dataset, ps.ProsthesisScenario(), "pf", baselines=(), jobs=workers)
+        with compute.Engine(workers) as engine:
+            evaluate(EvaluationRequest("pf", dataset, baselines=()), engine)
         out[str(workers)] = time.perf_counter() - start
     return out
 

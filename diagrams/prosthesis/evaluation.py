@@ -37,8 +37,10 @@ shorter than a method's own counts its undecided frames as wrong (the PF cannot
 answer before T+Q samples); the HMM, whose silence is only a convention, is
 run with ``undecided_steps`` equal to a warm-up given explicitly.
 
-Reaches are spread over ``jobs`` local worker processes, or over a Dask
-``cluster`` (:mod:`~intentsim.diagrams.shared.compute`), in chunks of 4.
+What to score is one :class:`EvaluationRequest`, checked whole when it is made
+(its errors name the option at fault; a command names the flag); where the
+reaches run is one :class:`~intentsim.diagrams.shared.compute.Engine` (local
+worker processes or a Dask cluster), passed down to every method, in chunks of 4.
 """
 
 from __future__ import annotations
@@ -115,22 +117,20 @@ def _run_chunk_reach(scenario, dataset, bank_file: bytes | None, post_time: floa
                          post_time)
 
 
-def run_reaches(scenario: ps.ProsthesisScenario, dataset: ReachDataset, reaches, *,
-                jobs: int = 1, cluster=None, progress: bool = False,
-                desc: str = "reaches", post_time: float = 0.0) -> list[dict]:
-    """Run ``reaches`` in order, on ``jobs`` local processes or a Dask ``cluster``
-    (anything :func:`~intentsim.diagrams.shared.compute.engine` takes), 4 per task;
+def run_reaches(scenario: ps.ProsthesisScenario, dataset: ReachDataset, reaches,
+                engine: compute.Engine | None = None, *, desc: str = "reaches",
+                post_time: float = 0.0) -> list[dict]:
+    """Run ``reaches`` in order on ``engine`` (default: this process), 4 per task;
     ``post_time`` as :func:`run_reach`'s."""
     reaches = list(reaches)
     scenario = dataclasses.replace(scenario, source=ps.Replay(), meshcat=False)
-    with compute.engine(jobs, cluster) as engine:
+    with compute.engine(cluster=engine) as engine:
         bank_file = None
         if (engine.distributed and isinstance(scenario.estimator, ps.HmmBank)
                 and scenario.estimator.model):
             bank_file = Path(scenario.estimator.model).read_bytes()
         return engine.map(_run_chunk_reach, [(r,) for r in reaches],
                           shared=(scenario, dataset, bank_file, post_time), chunk=4,
-                          progress=progress,
                           desc=desc, unit="reach")
 
 
@@ -199,122 +199,185 @@ def _train_on(dataset: ReachDataset, reaches, config: dict, seed: int, path: Pat
     return str(path)
 
 
-def hmm_runs(dataset: ReachDataset, scenario: ps.ProsthesisScenario, *, test=None,
-             model=None, trained_model=None, cv: str = CV_DEFAULT, folds: int = 5,
-             seed: int = 0, jobs: int = 1, cluster=None,
-             progress: bool = False, post_time: float = 0.0) -> tuple[list[dict], dict]:
-    """Held-out runs of the HMM bank (see the module docstring) and what was trained.
+class RequestError(ValueError):
+    """An :class:`EvaluationRequest` that cannot be evaluated: ``field`` names the option at
+    fault (a command names its flag, :meth:`as_option`)."""
+
+    def __init__(self, field: str, message: str):
+        self.field, self.message = field, message
+        super().__init__(f"{field}: {message}")
+
+    def as_option(self) -> str:
+        """The message naming the command-line flag of ``field`` (``--trained-model``)."""
+        return f"--{self.field.replace('_', '-')}: {self.message}"
+
+
+@dataclasses.dataclass(frozen=True)
+class EvaluationRequest:
+    """What :func:`evaluate` scores, and how (see the module docstring); checked whole
+    when made (:class:`RequestError`), so a bad combination stops before any work.
+
+    ``model`` names an HMM configuration to train (its feature set, N_M, N_B; default the
+    shipped bank's), ``trained_model`` a bank to score as it is; ``cv``/``folds`` the
+    HMM's cross-validation (default ``item``, 5) where neither ``test`` nor
+    ``trained_model`` holds the reaches out; ``warmup`` the frames excluded at the start
+    of every reach for every method (default: the largest the methods declare);
+    ``seed`` the folds' shuffling and the training.
+    """
+
+    estimator: str
+    dataset: ReachDataset
+    scenario: ps.ProsthesisScenario = dataclasses.field(default_factory=ps.ProsthesisScenario)
+    test: ReachDataset | None = None
+    model: str | Path | None = None
+    trained_model: str | Path | None = None
+    cv: str | None = None
+    folds: int = 5
+    warmup: int | None = None
+    baselines: tuple[str, ...] = BASELINES
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.estimator not in METHODS:
+            raise RequestError("estimator", f"unknown estimator {self.estimator!r}; choose "
+                                            f"from {list(METHODS)}")
+        unknown = [b for b in self.baselines if b not in METHODS]
+        if unknown:
+            raise RequestError("baselines", f"unknown methods {unknown}")
+        chosen = self.scenario.estimator
+        if (not isinstance(chosen, METHODS[self.estimator][0])
+                and chosen != ps.ProsthesisScenario().estimator):
+            raise RequestError("estimator", f"the scenario's estimator is a "
+                                            f"{type(chosen).__name__}, but the estimator to "
+                                            f"evaluate is {self.estimator!r}: drop one of them")
+        if self.cv is not None and self.held_out:
+            raise RequestError("cv", "cross-validation folds do not apply to a held-out "
+                                     "--test set or a --trained-model")
+        if (self.model is not None or self.trained_model is not None) \
+                and self.estimator != "hmm":
+            field = "model" if self.model is not None else "trained_model"
+            raise RequestError(field, "HMM bank files are for the HMM (--estimator hmm)")
+        if self.model is not None and self.trained_model is not None:
+            raise RequestError("model", "give a configuration to train (--model) or a bank to "
+                                        "score as it is (--trained-model), not both")
+        if self.test is not None and self.test.scene.item_names != \
+                self.dataset.scene.item_names:
+            raise RequestError("test", "holds another scene than the dataset (items "
+                                       f"{list(self.test.scene.item_names)} vs "
+                                       f"{list(self.dataset.scene.item_names)})")
+        warmup = self.warmup
+        if warmup is not None and (isinstance(warmup, bool)
+                                   or not isinstance(warmup, (int, np.integer)) or warmup < 0):
+            raise RequestError("warmup", f"must be an integer >= 0, got {warmup!r}")
+        if "hmm" in self.methods and not self.held_out:
+            try:  # cheap, and the folds' failures are the request's
+                make_folds(self.cv or CV_DEFAULT, self.dataset.label, self.dataset.subject,
+                           self.folds, self.seed, self.dataset.scene.num_items)
+            except ValueError as e:
+                raise RequestError("folds", str(e)) from None
+
+    @property
+    def held_out(self) -> bool:
+        """Whether the reaches scored are held out by a file (``test``, ``trained_model``)
+        rather than by cross-validation."""
+        return self.test is not None or self.trained_model is not None
+
+    @property
+    def scored(self) -> ReachDataset:
+        """The reaches every method is scored on."""
+        return self.test or self.dataset
+
+    @property
+    def methods(self) -> list[str]:
+        """The estimator, then the baselines (the estimator once)."""
+        return [self.estimator] + [b for b in self.baselines if b != self.estimator]
+
+
+def hmm_runs(request: EvaluationRequest, scenario: ps.ProsthesisScenario,
+             engine: compute.Engine | None = None,
+             post_time: float = 0.0) -> tuple[list[dict], dict]:
+    """Held-out runs of the HMM bank for ``request`` (see the module docstring) and what
+    was trained.
 
     ``scenario`` is the HMM's (:func:`method_scenario`); its ``undecided_steps`` apply.
-    The banks are trained here; the reaches run on ``jobs`` processes or ``cluster``
-    (:func:`run_reaches`, with its ``post_time``).
+    The banks are trained here; the reaches run on ``engine`` (:func:`run_reaches`, with
+    its ``post_time``).
     """
+    dataset, test = request.dataset, request.test
     steps = scenario.estimator.undecided_steps
+    note = engine is not None and engine.progress
+
     def with_bank(path):
         return dataclasses.replace(scenario, estimator=ps.HmmBank(model=str(path),
                                                                   undecided_steps=steps))
 
-    if trained_model is not None:
-        scored = test or dataset
-        return (run_reaches(with_bank(trained_model), scored, range(scored.num_reaches),
-                            jobs=jobs, cluster=cluster, progress=progress,
-                            desc="HMM (trained)", post_time=post_time),
-                {"trained_model": str(trained_model)})
-    config = _bank_config(model, dataset.scene)
+    if request.trained_model is not None:
+        scored = request.scored
+        return (run_reaches(with_bank(request.trained_model), scored,
+                            range(scored.num_reaches), engine, desc="HMM (trained)",
+                            post_time=post_time),
+                {"trained_model": str(request.trained_model)})
+    config = _bank_config(request.model, dataset.scene)
     with tempfile.TemporaryDirectory() as tmp:
         if test is not None:
-            path = _train_on(dataset, range(dataset.num_reaches), config, seed,
-                             Path(tmp) / "bank.npz", note="HMM" if progress else None)
-            return (run_reaches(with_bank(path), test, range(test.num_reaches), jobs=jobs,
-                                cluster=cluster, progress=progress,
+            path = _train_on(dataset, range(dataset.num_reaches), config, request.seed,
+                             Path(tmp) / "bank.npz", note="HMM" if note else None)
+            return (run_reaches(with_bank(path), test, range(test.num_reaches), engine,
                                 desc="HMM (held-out file)", post_time=post_time), config)
         runs = []
-        fold_sets = make_folds(cv, dataset.label, dataset.subject, folds, seed,
-                               dataset.scene.num_items)
+        fold_sets = make_folds(request.cv or CV_DEFAULT, dataset.label, dataset.subject,
+                               request.folds, request.seed, dataset.scene.num_items)
         for f, held_out in enumerate(fold_sets):
             train = np.setdiff1d(np.arange(dataset.num_reaches), held_out)
-            note = f"HMM fold {f + 1}/{len(fold_sets)}" if progress else None
-            path = _train_on(dataset, train, config, seed + f, Path(tmp) / f"fold{f}.npz",
-                             note=note)
-            runs += run_reaches(with_bank(path), dataset, held_out, jobs=jobs,
-                                cluster=cluster, progress=progress,
-                                desc=f"HMM fold {f + 1}/{len(fold_sets)}", post_time=post_time)
+            name = f"HMM fold {f + 1}/{len(fold_sets)}"
+            path = _train_on(dataset, train, config, request.seed + f,
+                             Path(tmp) / f"fold{f}.npz", note=name if note else None)
+            runs += run_reaches(with_bank(path), dataset, held_out, engine, desc=name,
+                                post_time=post_time)
     runs.sort(key=lambda run: run["reach"])
     return runs, {**config, "folds": len(fold_sets)}
 
 
-def evaluate(dataset: ReachDataset, scenario: ps.ProsthesisScenario, estimator: str, *,
-             test: ReachDataset | None = None, model=None, trained_model=None,
-             cv: str | None = None, folds: int = 5, warmup: int | None = None,
-             baselines=BASELINES, seed: int = 0, jobs: int = 1, cluster=None,
-             progress: bool = False) -> tuple[dict, dict[str, list[dict]]]:
-    """Score ``estimator`` and ``baselines`` on the same reaches from the same frame.
-
-    The reaches run on ``jobs`` local processes or on ``cluster`` (a Dask
-    cluster, :func:`~intentsim.diagrams.shared.compute.engine`: one for
-    every method).
+def evaluate(request: EvaluationRequest,
+             engine: compute.Engine | None = None) -> tuple[dict, dict[str, list[dict]]]:
+    """Score the request's estimator and baselines on the same reaches from the same frame,
+    on ``engine`` (local processes or a Dask cluster, :class:`~intentsim.diagrams.shared.
+    compute.Engine`: one for every method; default: this process).
 
     Returns the result (the JSON of ``evaluate prosthesis``: the estimator's
     table at the top level, each baseline's under ``"baselines"``) and every
     method's runs.
     """
-    if estimator not in METHODS:
-        raise ValueError(f"unknown estimator {estimator!r}; choose from {list(METHODS)}")
-    chosen = scenario.estimator
-    default = ps.ProsthesisScenario().estimator
-    if not isinstance(chosen, METHODS[estimator][0]) and chosen != default:
-        raise ValueError(f"the scenario's estimator is a {type(chosen).__name__}, but "
-                         f"--estimator is {estimator!r}: drop one of them")
-    held_out = test is not None or trained_model is not None
-    if cv is not None and held_out:
-        raise ValueError("--cv chooses cross-validation folds; it does not apply with --test "
-                         "or --trained-model")
-    if (model is not None or trained_model is not None) and estimator != "hmm":
-        raise ValueError("--model and --trained-model are HMM bank files (--estimator hmm)")
-    if model is not None and trained_model is not None:
-        raise ValueError("give --model (a configuration to train) or --trained-model "
-                         "(a bank to score as it is), not both")
-    if test is not None and test.scene.item_names != dataset.scene.item_names:
-        raise ValueError("--test holds another scene than --dataset (items "
-                         f"{list(test.scene.item_names)} vs {list(dataset.scene.item_names)})")
-    scored = test or dataset
-    methods = [estimator] + [b for b in baselines if b != estimator]
-    scenarios = {name: method_scenario(name, scenario) for name in methods}
-    if trained_model is not None:
-        scenarios["hmm"].estimator = dataclasses.replace(scenarios["hmm"].estimator,
-                                                         model=str(trained_model))
-    elif estimator == "hmm" and model is not None:
-        scenarios["hmm"].estimator = dataclasses.replace(scenarios["hmm"].estimator,
-                                                         model=str(model))
+    scored, methods = request.scored, request.methods
+    scenarios = {name: method_scenario(name, request.scenario) for name in methods}
+    if "hmm" in scenarios and (request.trained_model or request.model) is not None:
+        scenarios["hmm"].estimator = dataclasses.replace(
+            scenarios["hmm"].estimator, model=str(request.trained_model or request.model))
     declared = {name: declared_warmup(s, scored.scene) for name, s in scenarios.items()}
-    if warmup is None:
-        warmup = max(declared.values())
-    elif isinstance(warmup, bool) or not isinstance(warmup, (int, np.integer)) or warmup < 0:
-        raise ValueError(f"--warmup must be an integer >= 0, got {warmup!r}")
-    elif "hmm" in scenarios:
+    warmup = max(declared.values()) if request.warmup is None else int(request.warmup)
+    if request.warmup is not None and "hmm" in scenarios:
         # The HMM's silence is a convention, not a need (it scores from its first sample):
         # a given warm-up is when it starts to answer. The PF's T+Q is structural.
         scenarios["hmm"].estimator = dataclasses.replace(scenarios["hmm"].estimator,
-                                                         undecided_steps=int(warmup))
+                                                         undecided_steps=warmup)
     start = time.perf_counter()
     runs, extra = {}, {}
-    with compute.engine(jobs, cluster) as engine:
+    with compute.engine(cluster=engine) as engine:
         for name in methods:
             if name == "hmm":
-                runs[name], extra["hmm_config"] = hmm_runs(
-                    dataset, scenarios[name], test=test, model=model,
-                    trained_model=trained_model, cv=cv or CV_DEFAULT, folds=folds, seed=seed,
-                    cluster=engine, progress=progress)
+                runs[name], extra["hmm_config"] = hmm_runs(request, scenarios[name], engine)
             else:
                 runs[name] = run_reaches(scenarios[name], scored, range(scored.num_reaches),
-                                         cluster=engine, progress=progress, desc=name)
+                                         engine, desc=name)
         extra["engine"] = engine.describe()
+        jobs = engine.jobs
     tables = {name: score_runs(runs[name], scored, skip=warmup,
                                has_tta=name not in ("hmm", "nearest")) for name in methods}
     excluded = excluded_reaches(scored, warmup)
-    result = {"estimator": estimator, "n_reaches": scored.num_reaches, **tables[estimator],
-              "warmup": int(warmup), "declared_warmup": declared,
-              "cv": None if held_out else (cv or CV_DEFAULT),
+    result = {"estimator": request.estimator, "n_reaches": scored.num_reaches,
+              **tables[request.estimator],
+              "warmup": warmup, "declared_warmup": declared,
+              "cv": None if request.held_out else (request.cv or CV_DEFAULT),
               "n_excluded": len(excluded), "excluded_reaches": excluded,
               "baselines": {name: tables[name] for name in methods[1:]}, **extra,
               "wall_time_s": time.perf_counter() - start, "jobs": jobs}

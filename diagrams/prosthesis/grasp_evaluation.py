@@ -370,25 +370,28 @@ def format_timing_choice(tuning: dict) -> list[str]:
 # -- the evaluation ----------------------------------------------------------------
 
 def evaluate(dataset: ReachDataset, scenario: ps.ProsthesisScenario, methods=METHODS, *,
-             world: str = "custom", folds: int = 5, seed: int = 0, jobs: int = 1,
-             cluster=None, progress: bool = False) -> tuple[dict, dict[str, list[dict]]]:
+             world: str = "custom", folds: int = 5, seed: int = 0,
+             engine: compute.Engine | None = None) -> tuple[dict, dict[str, list[dict]]]:
     """Run and score ``methods`` on every reach of ``dataset`` (see the module
-    docstring). Returns the result (the JSON of ``evaluate grasp``) and the runs."""
+    docstring) on ``engine`` (default: this process). Returns the result (the JSON of
+    ``evaluate grasp``) and the runs."""
     methods = parse_methods(list(methods))
     skipped = {m: why for m in methods if (why := not_applicable(m, dataset.scene))}
     scenarios = {m: method_scenario(m, scenario) for m in methods if m not in skipped}
     start = time.perf_counter()
     runs = {}
-    with compute.engine(jobs, cluster) as engine:
+    # The HMM's folds are checked before any method runs, not after the others' minutes.
+    hmm_request = (evaluation.EvaluationRequest("hmm", dataset, scenarios["hmm"], folds=folds,
+                                                seed=seed, baselines=())
+                   if "hmm" in scenarios else None)
+    with compute.engine(cluster=engine) as engine:
         for name, method in scenarios.items():
             if name == "hmm":
-                runs[name], _ = evaluation.hmm_runs(
-                    dataset, method, cv=evaluation.CV_DEFAULT, folds=folds, seed=seed,
-                    cluster=engine, progress=progress, post_time=POST_ARRIVAL_S)
+                runs[name], _ = evaluation.hmm_runs(hmm_request, method, engine,
+                                                    post_time=POST_ARRIVAL_S)
             else:
                 runs[name] = evaluation.run_reaches(method, dataset, range(dataset.num_reaches),
-                                                    cluster=engine, progress=progress,
-                                                    desc=name, post_time=POST_ARRIVAL_S)
+                                                    engine, desc=name, post_time=POST_ARRIVAL_S)
         engine_name = engine.describe()
     held_out = sorted(set(int(s) for s in dataset.subject) - set(TRAINING_SUBJECTS))
     tables = {name: score_runs(runs[name], dataset) for name in runs}

@@ -145,16 +145,20 @@ class Engine:
         log: where the engine says which cluster it uses (default: stderr).
         retries: on a cluster, how often a task that raised is run again.
         dashboard: the LocalCluster dashboard's address (None: no dashboard).
+        progress: whether maps show a progress bar unless told otherwise (a command's
+            engine does; a library caller's, by default, does not).
 
     Use as a context manager (``with Engine(...) as engine:``); the cluster is
     connected or started on entry and released on exit.
     """
 
     def __init__(self, jobs: int = 1, cluster=None, *, log: Callable[[str], None] = _stderr,
-                 retries: int = DEFAULT_RETRIES, dashboard: str | None = DEFAULT_DASHBOARD):
+                 retries: int = DEFAULT_RETRIES, dashboard: str | None = DEFAULT_DASHBOARD,
+                 progress: bool = False):
         if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
             raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
         self.jobs = jobs
+        self.progress = bool(progress)
         self.retries = int(retries)
         self.dashboard = dashboard
         self.log = log
@@ -284,19 +288,21 @@ class Engine:
     # ------------------------------------------------------------ mapping
 
     def imap_unordered(self, fn: Callable, items: Iterable, *, shared: tuple = (),
-                       chunk: int = 1, progress: bool = False, desc: str | None = None,
+                       chunk: int = 1, progress: bool | None = None, desc: str | None = None,
                        unit: str = "task", initial: int = 0) -> Iterator:
         """``fn(*shared, *item)`` for every item (a tuple of arguments), as tasks finish.
 
         ``chunk`` items make one task; ``shared`` arguments are sent to each
         worker once on a cluster. The progress bar (``initial`` items already
-        done) counts finished items across all workers.
+        done; ``progress`` None: the engine's :attr:`progress`) counts finished items
+        across all workers.
         """
         for _, results in self._run(fn, items, shared, chunk, progress, desc, unit, initial):
             yield from results
 
     def imap(self, fn: Callable, items: Iterable, *, shared: tuple = (), chunk: int = 1,
-             progress: bool = False, desc: str | None = None, unit: str = "task") -> Iterator:
+             progress: bool | None = None, desc: str | None = None,
+             unit: str = "task") -> Iterator:
         """Like :meth:`imap_unordered`, but in the order of ``items`` (each result as soon
         as it and every result before it are in)."""
         parts, following = {}, 0
@@ -307,7 +313,7 @@ class Engine:
                 following += 1
 
     def map(self, fn: Callable, items: Iterable, *, shared: tuple = (), chunk: int = 1,
-            progress: bool = False, desc: str | None = None, unit: str = "task") -> list:
+            progress: bool | None = None, desc: str | None = None, unit: str = "task") -> list:
         """Every result of :meth:`imap`, as a list in the order of ``items``."""
         return list(self.imap(fn, items, shared=shared, chunk=chunk, progress=progress,
                               desc=desc, unit=unit))
@@ -315,6 +321,7 @@ class Engine:
     def _run(self, fn, items, shared, chunk, progress, desc, unit, initial):
         from tqdm import tqdm
 
+        progress = self.progress if progress is None else progress
         items = [tuple(item) for item in items]
         if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
             raise ValueError(f"chunk must be an integer >= 1, got {chunk!r}")
@@ -407,9 +414,10 @@ def add_arguments(parser: argparse.ArgumentParser, *, jobs_default: int = 1,
     parser.set_defaults(_jobs_default=jobs_default)
 
 
-def from_args(args: argparse.Namespace) -> Engine:
-    """The (not yet started) Engine of ``--jobs``/``--cluster``; ValueError on bad values,
-    OSError if the scheduler of ``--cluster ADDRESS`` cannot be reached."""
+def from_args(args: argparse.Namespace, *, progress: bool = False) -> Engine:
+    """The (not yet started) Engine of ``--jobs``/``--cluster`` (its maps showing progress
+    bars if ``progress``); ValueError on bad values, OSError if the scheduler of
+    ``--cluster ADDRESS`` cannot be reached."""
     jobs = args.jobs
     if jobs is not None and args.cluster is not None:
         raise ValueError("give --jobs (local processes) or --cluster (Dask), not both")
@@ -417,7 +425,7 @@ def from_args(args: argparse.Namespace) -> Engine:
         jobs = getattr(args, "_jobs_default", 1)
     if jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {jobs}")
-    engine = Engine(jobs, args.cluster)
+    engine = Engine(jobs, args.cluster, progress=progress)
     engine.check()
     return engine
 

@@ -54,18 +54,18 @@ def make_folds(cv: str, labels, subjects, num_folds: int, seed: int,
         raise ValueError(f"cv must be one of {CV_MODES}, got {cv!r}")
     if isinstance(num_folds, bool) or not isinstance(num_folds, (int, np.integer)) \
             or num_folds < 2:
-        raise ValueError(f"--folds must be an integer >= 2, got {num_folds!r}")
+        raise ValueError(f"folds must be an integer >= 2, got {num_folds!r}")
     num_items = int(labels.max()) + 1 if num_items is None else num_items
     counts = np.bincount(labels, minlength=num_items)
     if cv == "item":
         if num_folds > counts.min():
-            raise ValueError(f"--folds {num_folds} with --cv item: the rarest item has "
+            raise ValueError(f"{num_folds} folds stratified by item: the rarest item has "
                              f"{counts.min()} reaches, so at most {counts.min()} folds "
                              "(each fold tests every item)")
         folds = stratified_folds(labels, num_folds, seed)
     else:
         if np.unique(subjects).size < 2:
-            raise ValueError("--cv subject needs reaches from at least 2 subjects")
+            raise ValueError("folds grouped by subject need reaches from at least 2 subjects")
         folds = subject_folds(subjects, num_folds, seed)
     everything = np.arange(labels.size)
     for f, test in enumerate(folds):
