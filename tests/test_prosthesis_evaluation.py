@@ -61,6 +61,19 @@ def test_warmup_excludes_short_reaches_and_names_them(dataset):
     assert "excluded" in ev.format_table(result)
 
 
+def test_early_prediction_reads_each_reach_at_its_fraction(dataset):
+    result, runs = evaluate(dataset, "nearest", baselines=())
+    labels = dataset.label
+    for key, frame in (("1.0", lambda s: s - 1), ("0.5", lambda s: -(-s // 2) - 1)):
+        right = [run["predicted"][frame(len(run["predicted"]))] == labels[run["reach"]]
+                 for run in runs["nearest"]]
+        assert result["observed"][key]["accuracy"] == pytest.approx(np.mean(right))
+    # the nearest item is right at the end of every reach and wrong at its start
+    assert result["observed"]["1.0"]["accuracy"] == 1.0
+    assert result["decision_time"]["never_settled"] == 0.0
+    assert 0.0 < result["decision_time"]["median_fraction"] < 1.0
+
+
 def test_a_baseline_alone_uses_its_own_warmup(dataset):
     result, _ = evaluate(dataset, "nearest", baselines=())
     assert result["warmup"] == result["declared_warmup"]["nearest"] < 25
@@ -159,8 +172,14 @@ def test_cli_writes_the_json_keys(dataset, tmp_path, capsys):
         assert key in report
     assert set(report["accuracy"]) == {"100", "75", "50"}
     assert report["warmup"] == 25 and report["test_dataset"] is None
+    for table in (report, *report["baselines"].values()):  # early prediction, every method
+        assert list(table["observed"]) == [f"{k / 10:.1f}" for k in range(1, 11)]
+        assert set(table["observed"]["0.3"]) == {"accuracy", "tta_nrmse"}
+        assert set(table["decision_time"]) == {"median_fraction", "never_settled"}
+
     printed = capsys.readouterr().out
     assert "heading" in printed and "goal-inference" in printed
+    assert "fraction of the reach observed" in printed
 
 
 def test_cli_rejects_a_figures_file_before_evaluating(tmp_path, capsys):

@@ -208,3 +208,52 @@ def test_counted_frames_edges():
     for bad in (0.0, -0.5, 1.5):
         with pytest.raises(ValueError, match="basis fraction"):
             metrics.counted_frames(10, bad, 0)
+
+
+# Early prediction on the same three reaches, by hand. The frame read at fraction f of a
+# reach of S frames is ceil(f S) - 1:
+#   S = 6: f 0.1..1.0 -> frames 0 1 1 2 2 3 4 4 5 5
+#   S = 8:               frames 0 1 2 3 3 4 5 6 7 7
+#   S = 4:               frames 0 0 1 1 1 2 2 3 3 3
+# right (1) or wrong (0) there, per reach:
+#   reach 0 (label 0, [-1, 0, 1, 0, 0, 0]):          0 1 1 0 0 1 1 1 1 1
+#   reach 1 (label 1, [-1, -1, 1, 1, 2, 1, -1, 1]):  0 0 1 1 1 0 1 0 1 1
+#   reach 2 (label 0, [-1, 2, 2, 0]):                0 0 0 0 0 0 0 1 1 1
+# Decision: reach 0 is right from frame 3 on -> 4/6; reach 1 from frame 7 -> 8/8; reach 2
+# from frame 3 -> 4/4; median 1.0, none unsettled.
+# Squared t_a errors over the duration at f = 0.2: reach 0 frame 1 (0.5/2.5)^2 = 0.04,
+# reach 1 frame 1 (2/4)^2 = 0.25, reach 2 frame 0 (-2/1)^2 = 4; at f = 0.8: reach 1 frame 6
+# (1/4)^2 = 0.0625, the others 0.
+EARLY_ACCURACY = [0, 1 / 3, 2 / 3, 1 / 3, 1 / 3, 1 / 3, 2 / 3, 2 / 3, 1, 1]
+
+
+def test_early_prediction_by_hand():
+    early = [metrics.early_scores(np.array(r["predicted"]), r["label"], np.array(r["tta_est"]),
+                                  np.array(r["tta_true"]), r["duration"]) for r in REACHES]
+    assert [e["decision_fraction"] for e in early] == pytest.approx([4 / 6, 1.0, 1.0])
+    table = metrics.aggregate_early(early)
+    assert list(table["observed"]) == ["0.1", "0.2", "0.3", "0.4", "0.5", "0.6", "0.7", "0.8",
+                                       "0.9", "1.0"]
+    assert [v["accuracy"] for v in table["observed"].values()] == pytest.approx(EARLY_ACCURACY)
+    assert table["observed"]["0.2"]["tta_nrmse"] == pytest.approx(math.sqrt(4.29 / 3))
+    assert table["observed"]["0.8"]["tta_nrmse"] == pytest.approx(math.sqrt(0.0625 / 3))
+    assert table["observed"]["1.0"]["tta_nrmse"] == 0.0
+    assert table["decision_time"] == {"median_fraction": 1.0, "never_settled": 0.0}
+
+
+def test_a_reach_wrong_at_its_end_never_settles():
+    assert math.isnan(metrics.decision_fraction(np.array([0, 0, 1]), 0))
+    assert metrics.decision_fraction(np.array([0, 0, 0]), 0) == pytest.approx(1 / 3)
+    early = [metrics.early_scores(np.array(p), 0, None, np.zeros(3), 1.0)
+             for p in ([0, 0, 1], [1, 0, 0], [-1, -1, -1], [0, 0, 0])]
+    table = metrics.aggregate_early(early)
+    assert table["decision_time"] == {"median_fraction": pytest.approx(0.5),
+                                      "never_settled": 0.5}
+    assert table["observed"]["1.0"] == {"accuracy": 0.5, "tta_nrmse": None}
+
+
+def test_observed_frame_edges():
+    assert [metrics.observed_frame(10, float(k)) for k in metrics.OBSERVED] == list(range(10))
+    assert metrics.observed_frame(1, 0.1) == 0
+    with pytest.raises(ValueError):
+        metrics.observed_frame(0, 0.5)

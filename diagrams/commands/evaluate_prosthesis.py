@@ -80,4 +80,5 @@ def run(args: argparse.Namespace) -> int:
                                              request.scored,
                                              args.estimator, result["warmup"]):
             print(f"wrote {path}")
+        print(f"wrote {evaluation.write_early_figure(args.figures, result)}")
     return 0

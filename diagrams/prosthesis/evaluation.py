@@ -136,14 +136,20 @@ def run_reaches(scenario: ps.ProsthesisScenario, dataset: ReachDataset, reaches,
 
 def score_runs(runs: list[dict], dataset: ReachDataset, *, skip: int,
                has_tta: bool) -> dict:
-    scores, labels = [], []
+    """A method's table: the paper's bases from frame ``skip`` on, and the early-prediction
+    curve and decision time (:mod:`~intentsim.diagrams.prosthesis.metrics`)."""
+    scores, early, labels = [], [], []
     for run in runs:
         r = run["reach"]
-        labels.append(int(dataset.label[r]))
-        scores.append(metrics.reach_scores(
-            run["predicted"], int(dataset.label[r]), run["tta"] if has_tta else None,
-            run["tta_true"], float(dataset.t_arrive[r]), skip))
-    return metrics.aggregate(scores, np.array(labels), dataset.scene.num_items)
+        label, duration = int(dataset.label[r]), float(dataset.t_arrive[r])
+        tta = run["tta"] if has_tta else None
+        labels.append(label)
+        scores.append(metrics.reach_scores(run["predicted"], label, tta, run["tta_true"],
+                                           duration, skip))
+        early.append(metrics.early_scores(run["predicted"], label, tta, run["tta_true"],
+                                          duration))
+    return {**metrics.aggregate(scores, np.array(labels), dataset.scene.num_items),
+            **metrics.aggregate_early(early)}
 
 
 def method_scenario(name: str, scenario: ps.ProsthesisScenario) -> ps.ProsthesisScenario:
@@ -400,12 +406,59 @@ def format_table(result: dict) -> str:
         err = "".join(f"{table['tta_nrmse'][b]:12.3f}" if table["tta_nrmse"][b] is not None
                       else f"{'-':>12}" for b in bases)
         lines.append(f"{name:<16}{acc}{err}")
+    lines += format_early(rows)
     lines.append(f"per item (100%, {result['estimator']}): " + ", ".join(
         f"{a:.3f}" if a is not None else "-" for a in result["per_item_accuracy"]["100"]))
     if result["n_excluded"]:
         lines.append(f"excluded (no frame after the warm-up): {result['n_excluded']} reaches "
                      f"{result['excluded_reaches'][:20]}")
     return "\n".join(lines)
+
+
+def format_early(rows: list[tuple[str, dict]]) -> list[str]:
+    """The early-prediction block: accuracy at each fraction of the reach observed, and the
+    decision time (median fraction; share of reaches that never settle)."""
+    if not all("observed" in table for _, table in rows):  # a table from before the metric
+        return []
+    keys = metrics.OBSERVED
+    lines = ["accuracy at a fraction of the reach observed (every frame counts; undecided "
+             "is wrong), decision time",
+             f"{'method':<16}" + "".join(f"{f'{float(k):.0%}':>6}" for k in keys)
+             + f"{'decided':>9}{'never':>7}"]
+    for name, table in rows:
+        acc = "".join(f"{table['observed'][k]['accuracy']:6.2f}" for k in keys)
+        decision = table["decision_time"]
+        median = decision["median_fraction"]
+        lines.append(f"{name:<16}{acc}"
+                     + (f"{median:9.0%}" if median is not None else f"{'-':>9}")
+                     + f"{decision['never_settled']:7.0%}")
+    return lines
+
+
+def write_early_figure(directory: Path, result: dict) -> Path:
+    """Accuracy and t_a nRMSE against the fraction of the reach observed, every method of
+    the table on one plot."""
+    plt = pyplot()
+    directory.mkdir(parents=True, exist_ok=True)
+    rows = [(result["estimator"], result)] + list(result["baselines"].items())
+    fractions = [float(k) for k in metrics.OBSERVED]
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 7), sharex=True)
+    for i, (name, table) in enumerate(rows):
+        style = {"color": f"C{i}", "marker": "o", "label": name}  # one colour per method
+        top.plot(fractions, [table["observed"][k]["accuracy"] for k in metrics.OBSERVED],
+                 **style)
+        errors = [table["observed"][k]["tta_nrmse"] for k in metrics.OBSERVED]
+        if all(e is not None for e in errors):
+            bottom.plot(fractions, errors, **style)
+    top.set_ylabel("accuracy of the prediction at that frame")
+    top.set_ylim(0, 1.02)
+    top.set_title(f"{result['n_reaches']} reaches: how early each method is right")
+    top.legend(fontsize=8)
+    bottom.set_ylabel("t_a nRMSE (log scale)")
+    bottom.set_yscale("log")  # a speed-based t_a at a reach's start is off by orders
+    bottom.set_xlabel("fraction of the reach observed")
+    bottom.legend(fontsize=8)
+    return save_figure(fig, directory / f"{result['estimator']}_early_prediction.png")
 
 
 def write_figures(directory: Path, table: dict, runs: list[dict], dataset: ReachDataset,

@@ -16,6 +16,19 @@ the RMSE over its counted frames divided by its duration (nRMSE); the dataset's
 is the mean over reaches. Confusion matrices accumulate each reach's
 distribution of predictions (each reach weighing one) and are row-normalised;
 an extra last column counts "none".
+
+Early prediction (how soon a method is right; Pérez-D'Arpino and Shah, ICRA
+2015, report the target over the first third of a reach): at each fraction f
+in :data:`OBSERVED` of a reach of S frames, the prediction made at frame
+``ceil(f S) − 1`` (the newest frame once that fraction has been seen), over all
+reaches: its accuracy (undecided is wrong) and its time-to-arrive error divided
+by the reach's duration, as an RMS over reaches (an estimator's −1, "not
+estimated", counts as its value, as on the bases). The warm-up does not apply
+here: a frame a method cannot answer on is a wrong answer, which is the point
+of asking how early it is right. The *decision time* of a reach is the fraction
+``(k + 1) / S`` at which the prediction becomes the intended item and stays it to
+the reach's last frame (the median over the reaches that settle, and the share
+that never do: wrong on their last frame).
 """
 
 from __future__ import annotations
@@ -23,6 +36,8 @@ from __future__ import annotations
 import numpy as np
 
 BASES = {"100": 1.0, "75": 0.75, "50": 0.5}
+#: Fractions of a reach observed at which the early-prediction curve is read (JSON keys).
+OBSERVED = tuple(f"{k / 10:.1f}" for k in range(1, 11))
 
 
 def counted_frames(num_frames: int, fraction: float, skip: int) -> np.ndarray:
@@ -86,3 +101,57 @@ def aggregate(scores: list[dict], labels: np.ndarray, num_items: int) -> dict:
             float(acc[ok & (labels == k)].mean()) if (ok & (labels == k)).any() else None
             for k in range(num_items)]
     return result
+
+
+def observed_frame(num_frames: int, fraction: float) -> int:
+    """The newest frame once ``fraction`` of a reach of ``num_frames`` has been seen."""
+    if num_frames < 1 or not 0 < fraction <= 1:
+        raise ValueError(f"need num_frames >= 1 and fraction in (0, 1], got {num_frames}, "
+                         f"{fraction}")
+    return max(int(np.ceil(fraction * num_frames - 1e-9)) - 1, 0)
+
+
+def decision_fraction(predicted: np.ndarray, label: int) -> float:
+    """``(k + 1) / S`` for the first frame k from which every prediction is ``label``;
+    NaN if the last one is not (the reach never settles)."""
+    wrong = np.flatnonzero(np.asarray(predicted, dtype=int) != label)
+    if wrong.size and wrong[-1] == len(predicted) - 1:
+        return float("nan")
+    first = wrong[-1] + 1 if wrong.size else 0
+    return (first + 1) / len(predicted)
+
+
+def early_scores(predicted: np.ndarray, label: int, tta_estimate: np.ndarray | None,
+                 tta_true: np.ndarray, duration: float) -> dict:
+    """One reach's early-prediction terms: per fraction of :data:`OBSERVED`, whether the
+    prediction is right and the squared time-to-arrive error over the duration (NaN
+    without an estimate); and its :func:`decision_fraction`."""
+    predicted = np.asarray(predicted, dtype=int)
+    out = {"observed": {}, "decision_fraction": decision_fraction(predicted, label)}
+    for key in OBSERVED:
+        k = observed_frame(len(predicted), float(key))
+        error = np.nan
+        if tta_estimate is not None:
+            error = ((float(tta_estimate[k]) - float(tta_true[k])) / duration) ** 2
+        out["observed"][key] = (bool(predicted[k] == label), error)
+    return out
+
+
+def aggregate_early(scores: list[dict]) -> dict:
+    """The ``observed`` and ``decision_time`` entries of a table, from per-reach
+    :func:`early_scores`."""
+    observed = {}
+    for key in OBSERVED:
+        right = np.array([s["observed"][key][0] for s in scores], dtype=float)
+        errors = np.array([s["observed"][key][1] for s in scores], dtype=float)
+        observed[key] = {
+            "accuracy": float(right.mean()) if right.size else None,
+            "tta_nrmse": (float(np.sqrt(errors.mean()))
+                          if errors.size and np.isfinite(errors).all() else None)}
+    fractions = np.array([s["decision_fraction"] for s in scores], dtype=float)
+    settled = fractions[np.isfinite(fractions)]
+    return {"observed": observed,
+            "decision_time": {
+                "median_fraction": float(np.median(settled)) if settled.size else None,
+                "never_settled": (float(1.0 - settled.size / fractions.size)
+                                  if fractions.size else None)}}
