@@ -5,7 +5,12 @@ import argparse
 import numpy as np
 import pytest
 
-from intentsim.diagrams.commands import dataset_export, dataset_import, dataset_split
+from intentsim.diagrams.commands import (
+    dataset_export,
+    dataset_import,
+    dataset_prosthesis,
+    dataset_split,
+)
 from intentsim.diagrams.prosthesis import dataset as pd
 from intentsim.diagrams.prosthesis.reach_csv import write_reach_csv
 from intentsim.systems.prosthesis.reach_dataset import DatasetError, load_reach_dataset
@@ -134,3 +139,23 @@ def test_subject_lists():
     assert dataset_split.format_subjects(np.array([4])) == "4"
     for text in ("0-7", "0-3,5,8-9", "4"):
         assert dataset_split.format_subjects(dataset_split.parse_subjects(text)) == text
+
+
+def test_the_paper_layout_seen_by_the_skeleton_tracker(tmp_path, capsys):
+    """--tracker skeleton changes the sensing only: the same people make the same true
+    paths, seen with the skeleton tracker's latency, correlated noise and offset."""
+    paths = {}
+    for tracker in ("depth", "skeleton"):
+        paths[tracker] = tmp_path / f"{tracker}.npz"
+        assert run(dataset_prosthesis, ["--out", paths[tracker], "--subjects", 1,
+                                        "--reaches-per-subject", 2, "--tracker", tracker]) == 0
+        assert f"{tracker} tracker" in capsys.readouterr().out
+    depth, skeleton = (load_reach_dataset(paths[k]) for k in ("depth", "skeleton"))
+    assert skeleton.scene.item_names == depth.scene.item_names  # the paper's layout
+    np.testing.assert_array_equal(skeleton.true_position, depth.true_position)
+    np.testing.assert_array_equal(skeleton.label, depth.label)
+    # The depth camera's white noise makes a path much longer than the skeleton's
+    # low-pass noise does (README: measured straightness 2.28 against about 1.2).
+    table = {k: pd.kinematics_table(d)["measured"]["straightness"]
+             for k, d in (("depth", depth), ("skeleton", skeleton))}
+    assert np.all(table["skeleton"] < table["depth"])

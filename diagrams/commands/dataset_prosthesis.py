@@ -9,6 +9,7 @@ from pathlib import Path
 from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
 from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.dataset import (
+    TRACKERS,
     WORLDS,
     describe,
     generate_prosthesis_dataset,
@@ -28,6 +29,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--world", choices=sorted(WORLDS), default=None,
                         help="subjects, tracker and protocol size to use (default: the "
                              "scene's own world for a shipped scene, else paper)")
+    parser.add_argument("--tracker", choices=sorted(TRACKERS), default=None,
+                        help="the tracker that sees the reaches (default: the world's: depth "
+                             "for paper, skeleton for surround); --tracker skeleton on the "
+                             "paper scene is the paper layout with realistic sensing")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,8 +50,11 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {value}")
     dataset = generate_prosthesis_dataset(scene, num_subjects=args.subjects,
                                           reaches_per_subject=args.reaches_per_subject,
-                                          seed=args.seed, world=world, progress=True)
+                                          seed=args.seed, world=world, progress=True,
+                                          tracker=TRACKERS[args.tracker]() if args.tracker
+                                          else None)
     dataset.save(make_parent(args.out))
-    print(f"wrote {args.out} ({world} world)")
+    seen = f", {args.tracker} tracker" if args.tracker else ""
+    print(f"wrote {args.out} ({world} world{seen})")
     print(describe(dataset))
     return 0

@@ -22,7 +22,14 @@ tracker and a protocol length):
 
 The world is chosen by the scene's shipped name (``--scene surround`` gives the
 surround world; a scene file of one's own gets the paper world's subjects and
-tracker unless ``world=`` / ``--world`` says otherwise). Everything runs through
+tracker unless ``world=`` / ``--world`` says otherwise). Its tracker can be
+swapped (:data:`TRACKERS`, ``--tracker depth|skeleton``): the paper's layout and
+protocol seen by the skeleton tracker (``--tracker skeleton``: correlated noise,
+0.1 s latency and the per-subject offset of the surround world) is the third
+world, where every conclusion drawn on the surround world can be checked on a
+second layout with realistic sensing. Its subjects stay the paper's (slow,
+minimum-jerk): only the sensing changes, so a difference from the paper world
+is the tracker's. Everything runs through
 ReachingHuman -> DepthHandTracker; each reach is segmented from the start of the
 motion to the arrival at the object, as the paper's GUI segmentation did. The
 dataset is a pure function of the seed.
@@ -103,6 +110,11 @@ WORLDS: dict[str, World] = {
     "surround": World("surround", "surround_scene.yaml", surround_population,
                       skeleton_wrist_tracker, 18),
 }
+
+
+#: Trackers a world can be seen through (``--tracker``): name -> params factory.
+TRACKERS: dict[str, Callable[[], TrackerParams]] = {"depth": TrackerParams,
+                                                    "skeleton": skeleton_wrist_tracker}
 
 
 def world_of_scene(scene_name: str) -> World | None:
