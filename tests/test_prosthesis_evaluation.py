@@ -188,3 +188,17 @@ def test_cli_rejects_a_figures_file_before_evaluating(tmp_path, capsys):
     assert cli.main(["evaluate", "prosthesis", "--estimator", "pf", "--figures",
                      str(blocker)]) == 2
     assert "not a directory" in capsys.readouterr().err
+
+
+def test_a_configuration_trains_on_a_scene_of_any_number_of_items(small_model):
+    """--model names a configuration (feature set, N_M, N_B), not a bank's classes: the
+    four-item bank's configuration trains a six-item bank on the surround world."""
+    six = generate_prosthesis_dataset(world="surround", num_subjects=2, reaches_per_subject=6,
+                                      seed=0)
+    train, test = (six.subset(np.flatnonzero(six.subject == s)) for s in (0, 1))
+    result, runs = evaluate(train, "hmm", model=small_model, test=test, warmup=5,
+                            baselines=())
+    assert six.scene.num_items == 6 and result["n_reaches"] == test.num_reaches
+    assert result["hmm_config"]["feature_set"] == 1 and result["hmm_config"]["n_states"] == 2
+    assert np.array(runs["hmm"][0]["probabilities"]).shape[1] == 6
+    assert max(int(np.max(run["predicted"])) for run in runs["hmm"]) <= 5

@@ -165,6 +165,10 @@ def method_scenario(name: str, scenario: ps.ProsthesisScenario) -> ps.Prosthesis
 
 def declared_warmup(scenario: ps.ProsthesisScenario, scene) -> int:
     """Frames before the scenario's estimator first decides (its ``warmup_frames``)."""
+    if isinstance(scenario.estimator, ps.HmmBank):
+        # Its warm-up is a setting, not its bank's: the bank to be trained for this scene
+        # does not exist yet, and the reference one may be another scene's.
+        return int(scenario.estimator.undecided_steps)
     estimator = make_estimator(scenario.estimator, scene, scenario.tracker.period, scenario.seed)
     return int(estimator.warmup_frames)
 
@@ -356,9 +360,9 @@ def evaluate(request: EvaluationRequest,
     """
     scored, methods = request.scored, request.methods
     scenarios = {name: method_scenario(name, request.scenario) for name in methods}
-    if "hmm" in scenarios and (request.trained_model or request.model) is not None:
-        scenarios["hmm"].estimator = dataclasses.replace(
-            scenarios["hmm"].estimator, model=str(request.trained_model or request.model))
+    if "hmm" in scenarios and request.trained_model is not None:
+        scenarios["hmm"].estimator = dataclasses.replace(scenarios["hmm"].estimator,
+                                                         model=str(request.trained_model))
     declared = {name: declared_warmup(s, scored.scene) for name, s in scenarios.items()}
     warmup = max(declared.values()) if request.warmup is None else int(request.warmup)
     if request.warmup is not None and "hmm" in scenarios:
