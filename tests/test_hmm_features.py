@@ -1,4 +1,5 @@
-"""Tests of the four HMM feature sets, batch and streaming."""
+"""Tests of the HMM feature sets (the paper's four and the candidate-relative O(5)), batch
+and streaming."""
 
 import numpy as np
 import pytest
@@ -78,7 +79,7 @@ def test_empty_and_all_invalid_sequences():
     assert batch_features(np.full((3, 3), np.nan), ITEMS, 1).shape == (2, 0, 3)
 
 
-@pytest.mark.parametrize("bad", [0, 5, True, "3"])
+@pytest.mark.parametrize("bad", [0, 6, True, "3"])
 def test_bad_feature_set(bad):
     with pytest.raises(ValueError, match="feature_set"):
         batch_features(Z, ITEMS, bad)
@@ -99,10 +100,12 @@ def test_bad_arguments():
 @given(
     seed=st.integers(0, 10_000),
     length=st.integers(1, 40),
-    feature_set=st.sampled_from([1, 2, 3, 4]),
+    feature_set=st.sampled_from([1, 2, 3, 4, 5]),
     window=st.integers(1, 12),
 )
 def test_streaming_equals_batch(seed, length, feature_set, window):
+    if feature_set == 5:
+        window = max(window, 4)  # its velocity reads the last 3 samples from the ring
     rng = np.random.default_rng(seed)
     z = rng.normal(size=(length, 3))
     z[rng.random(length) < 0.2, rng.integers(0, 3)] = np.nan
@@ -112,3 +115,58 @@ def test_streaming_equals_batch(seed, length, feature_set, window):
     streamed, _ = stream(z, items, feature_set, window)
     if batch.shape[1]:
         np.testing.assert_allclose(streamed, batch, rtol=1e-12, atol=1e-12)
+
+
+# O(5) by hand: a reach from z_0 = 0 to z_1 = (0.1, 0, 0.5); item A at (0, 0, 1) (d_0 = 1,
+# u_0 = z), item B at (2, 0, 0) (d_0 = 2, u_0 = x). At z_1 (v = z_1 - z_0, m = 1):
+#   A: distance sqrt(0.26) = 0.50990 -> progress 0.49010; w - (w.u_0) u_0 = (0.1, 0, 0) ->
+#      lateral 0.1; u = (-0.1, 0, 0.5) / 0.50990, v.u = 0.24 / 0.50990 = 0.47068 (toward),
+#      across sqrt(0.26 - 0.47068^2) = 0.19612;
+#   B: distance sqrt(3.86) = 1.96469 -> progress 1 - 1.96469 / 2 = 0.01765; lateral 0.5 / 2;
+#      v.u = (0.19 - 0.25) / 1.96469 = -0.030539 -> toward -0.015270; across
+#      sqrt(0.26 - 0.030539^2) / 2 = 0.254494.
+# At z_0 every feature is 0.
+def test_feature_set_5_by_hand():
+    items = np.array([[0.0, 0.0, 1.0], [2.0, 0.0, 0.0]])
+    f = batch_features(np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.5]]), items, 5)
+    assert f.shape == (2, 2, 4)
+    np.testing.assert_array_equal(f[:, 0], 0.0)
+    np.testing.assert_allclose(f[0, 1], [1 - np.sqrt(0.26), 0.1, 0.24 / np.sqrt(0.26),
+                                         np.sqrt(0.26 - 0.24**2 / 0.26)], rtol=1e-12)
+    toward_b = (0.19 - 0.25) / np.sqrt(3.86)
+    np.testing.assert_allclose(f[1, 1], [1 - np.sqrt(3.86) / 2, 0.25, toward_b / 2,
+                                         np.sqrt(0.26 - toward_b**2) / 2], rtol=1e-12)
+
+
+def test_feature_set_5_velocity_spans_three_samples():
+    z = np.array([[0.0, 0, 0], [0.0, 0, 0.1], [0.0, 0, 0.3], [0.0, 0, 0.6], [0.0, 0, 1.0]])
+    items = np.array([[0.0, 0.0, 2.0]])  # straight ahead: speed toward = |v| / d_0
+    toward = batch_features(z, items, 5)[0, :, 2]
+    # v_t = (z_t - z_{t-m}) / m, m = min(t, 3), d_0 = 2
+    np.testing.assert_allclose(toward, [0, 0.1 / 2, 0.3 / 2 / 2, 0.6 / 3 / 2, 0.9 / 3 / 2])
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), scale=st.floats(0.2, 5.0), angle=st.floats(-3.0, 3.0))
+def test_feature_set_5_is_free_of_the_layout(seed, scale, angle):
+    """Turning, moving or scaling the table and the reach together changes nothing."""
+    rng = np.random.default_rng(seed)
+    z = np.cumsum(rng.normal(0, 0.02, (12, 3)), axis=0)
+    items = rng.normal(0, 0.4, (4, 3))
+    c, s_ = np.cos(angle), np.sin(angle)
+    turn = np.array([[c, 0, s_], [0, 1, 0], [-s_, 0, c]])
+    shift = rng.normal(0, 1.0, 3)
+
+    def moved(p):
+        return scale * p @ turn.T + shift
+
+    np.testing.assert_allclose(batch_features(moved(z), moved(items), 5),
+                               batch_features(z, items, 5), atol=1e-9)
+
+
+def test_feature_set_5_candidate_at_the_start_is_finite():
+    z = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.01], [0.0, 0.01, 0.02]])
+    f = batch_features(z, np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), 5)
+    assert np.all(np.isfinite(f))
+    with pytest.raises(ValueError, match="window >= 4"):
+        batch_features(z, np.zeros((1, 3)), 5, window=3)

@@ -207,3 +207,64 @@ def test_the_shipped_prosthesis_model_fits_the_default_scene():
     s = np.linspace(0, 1, 90)[:, None]
     z = start + (10 * s**3 - 15 * s**4 + 6 * s**5) * (goal - start)
     assert np.argmax(ib.prefix_log_likelihoods(bank, z)[:, -1]) == 2
+
+
+# ------------------------------------------------------------------ candidate bank (O(5))
+
+
+def candidate_bank(seed=0, n_states=2):
+    rng = np.random.default_rng(seed)
+    models = []
+    for _ in ib.CANDIDATE_CLASSES:
+        m = hmm.GaussianHMM(n_states, covariance_type="diag")
+        m.n_features = 4
+        m.startprob_ = rng.dirichlet(np.ones(n_states))
+        m.transmat_ = rng.dirichlet(np.ones(n_states), size=n_states)
+        m.means_ = rng.normal(size=(n_states, 4))
+        m.covars_ = rng.uniform(0.3, 1.5, size=(n_states, 4))
+        models.append(m)
+    return ib.CandidateHmmBank.from_hmmlearn(
+        models, scaler_mean=rng.normal(size=(2, 4)) * 0.01,
+        scaler_scale=rng.uniform(0.02, 0.2, size=(2, 4)), training={"note": "test"})
+
+
+@pytest.mark.parametrize("n_items", [2, 3, 6])
+def test_candidate_scores_are_the_two_models_ratio_online_and_in_batch(n_items):
+    bank = candidate_bank()
+    rng = np.random.default_rng(n_items)
+    items = rng.normal(0, 0.3, (n_items, 3))
+    z = np.cumsum(rng.normal(0, 0.01, (15, 3)), axis=0)
+    z[4] = np.nan
+    prefix = ib.prefix_log_likelihoods(bank, z, items)
+    assert prefix.shape == (n_items, 14)
+    feats = batch_features(z, items, 5)
+    target, other = (bank.to_hmmlearn(c) for c in (0, 1))
+    for k in range(n_items):  # s_k = log p(O^k | target) - log p(O^k | other), unscaled units
+        expected = (target.score(bank.scale(0, feats[k])) + 14 * bank.log_jacobian[0]
+                    - other.score(bank.scale(1, feats[k])) - 14 * bank.log_jacobian[1])
+        assert prefix[k, -1] == pytest.approx(expected, rel=1e-9)
+    state = ib.initial_online_state(bank, n_items)
+    online = []
+    for zk in z:
+        new = ib.prosthesis_step(bank, items, state, zk)
+        if new is not state:
+            online.append(new.log_likelihoods)
+        state = new
+    np.testing.assert_allclose(np.array(online).T, prefix, rtol=1e-9, atol=1e-9)
+
+
+def test_candidate_bank_files_and_validation(tmp_path):
+    bank = candidate_bank()
+    path = bank.save(tmp_path / "candidate.npz")
+    loaded = ib.load_item_bank(path, scene=scene(3))  # any scene: it holds no items
+    assert isinstance(loaded, ib.CandidateHmmBank) and loaded.classes == ib.CANDIDATE_CLASSES
+    six = make_scene([f"i{k}" for k in range(6)], [[0.15 * k, 0.06, -0.08] for k in range(6)])
+    np.testing.assert_array_equal(loaded.items_for(six), six.item_positions)
+    with pytest.raises(ValueError, match="holds no item positions"):
+        loaded.items_for(None)
+    with pytest.raises(ValueError, match="needs the number of items"):
+        ib.initial_online_state(loaded)
+    with pytest.raises(ValueError, match="CandidateHmmBank"):
+        ib.ItemHmmBank(loaded.bank)
+    with pytest.raises(ValueError, match="feature set 5"):
+        ib.CandidateHmmBank(gaussian_bank(feature_set=1).bank)

@@ -4,10 +4,12 @@ import numpy as np
 import pytest
 
 from intentsim.diagrams.prosthesis import hmm_fit as fit
+from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
 from intentsim.diagrams.prosthesis.hmm_cv import ReachData
+from intentsim.diagrams.prosthesis.hmm_scoring import classification_error
 from intentsim.models import read_text
 from intentsim.systems.prosthesis.hmm_features import batch_features
-from intentsim.systems.prosthesis.item_hmm_bank import prefix_log_likelihoods
+from intentsim.systems.prosthesis.item_hmm_bank import CandidateHmmBank, prefix_log_likelihoods
 from intentsim.systems.prosthesis.scene import scene_from_yaml
 
 FAST = fit.TrainingOptions(n_iter=8)
@@ -210,3 +212,21 @@ def test_estep_options_fit_the_same_models(data, scene):
     assert "_do_estep" not in vars(batched_model)  # the instance is a plain GaussianHMM again
     with pytest.raises(ValueError, match="estep must be one of"):
         fit.TrainingOptions(estep="fast")
+
+
+def test_a_candidate_bank_learnt_on_four_items_names_one_of_six():
+    """O(5)'s two shared models know no layout: learnt on 8 reaches of the paper's four-item
+    table, they name the intended one of six items all around the hand on the second half
+    of reaches they never saw far above chance (1/6), from their features only."""
+    paper = generate_prosthesis_dataset(num_subjects=2, reaches_per_subject=4, seed=0)
+    six = generate_prosthesis_dataset(world="surround", num_subjects=1, reaches_per_subject=6,
+                                      seed=1)
+    bank = fit.train_bank([paper.reach(r)[0] for r in range(8)],
+                          [paper.reach(r)[1] for r in range(8)], paper.label, paper.scene,
+                          5, 2, 1, seed=0)
+    assert isinstance(bank, CandidateHmmBank) and bank.training["n_states"] == [2, 2]
+    sequences = bank.training["classes"]  # the target once per reach, the others K - 1 times
+    assert [c["n_sequences"] for c in sequences] == [8, 24]
+    error = classification_error(bank, [six.reach(r)[1] for r in range(6)], six.label,
+                                 six.scene.item_positions, warmup=5)
+    assert error["50"] < 0.5

@@ -87,11 +87,12 @@ def cross_validate(data: ReachData, feature_set: int, n_states: int, n_restarts:
         bank = train_bank([data.t[r] for r in train], [data.z[r] for r in train],
                           data.labels[train], data.scene, feature_set, n_states, n_restarts,
                           seed=derived_seed(seed, feature_set, n_states, f), options=options)
+        items = data.scene.item_positions  # a candidate bank has none of its own
         folds.append({
             "train": classification_error(bank, [data.z[r] for r in train], data.labels[train],
-                                          warmup=warmup),
+                                          items, warmup=warmup),
             "test": classification_error(bank, [data.z[r] for r in test], data.labels[test],
-                                         warmup=warmup),
+                                         items, warmup=warmup),
         })
 
     def fold_mean(split, basis):

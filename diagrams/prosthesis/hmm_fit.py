@@ -19,8 +19,8 @@ section 2.4 prescribes:
   training reaches: for O(3) every class then has the same spread) and
   ``"pooled"`` (one scaler for all classes, from every reach's features
   w.r.t. its own item). Neither changes held-out accuracy beyond the spread
-  of restarts (see "Accuracy diagnosis" below), so the default stays the
-  paper's literal reading;
+  of restarts (``docs/hmm_tuning.md``), so the default stays the paper's
+  literal reading;
 - ergodic topology; ``π`` and the rows of ``A`` drawn from a flat Dirichlet
   (uniformly random stochastic vectors); means from k-means with k = N_M
   (scikit-learn's KMeans inside hmmlearn's ``init_params="m"``);
@@ -32,36 +32,11 @@ section 2.4 prescribes:
   non-finite parameters is discarded (all failing is an error). Each fit runs
   with one BLAS/OpenMP thread (parallelism is over grid cells).
 
-Accuracy diagnosis (default dataset, ``intentsim evaluate prosthesis --estimator
-hmm``'s folds and training seeds, N_M 4, N_B 15; held-out accuracy 100/75/50 %):
-O(4) 0.727/0.730/0.790 (equal to the diagram's since the classifier's undecided
-frames count sampling frames), O(3) 0.710/0.713/0.844 with the class scaler,
-0.721/0.723/0.849 "relative", 0.715/0.718/0.850 "pooled". With other training
-seeds (+100) O(4) gives 0.718, O(3) 0.706 (class) and 0.716 (relative) on the
-100 % basis, so ~0.01 is the spread of restarts. ε (``min_covar``) 1e-3..1e-1
-and ``n_iter`` 100 -> 500 with ``tol`` 1e-2 -> 1e-4 move it by <= 0.004; N_M 2,
-6, 8 are worse than 4. O(3) errs on 42-69 % of the counted frames between 10 %
-and 40 % of a reach and on 1 % after 80 %; O(4) errs less early (38-58 %) but
-9-13 % at the end, having no item position in its features. The early errors
-come from the data, not from the scaling (the log Jacobian makes the classes'
-densities exact): at rest the palm is where it is whatever the target (x s.d.
-4.3 cm across reaches, more than the 0.5-3 cm of mean lateral displacement at
-40 % of a reach), every class's start state (π ≈ 1 on it) models that same rest
-cloud, and the class whose estimate of it happens to be tightest wins while the
-hand has not moved sideways. In fold 1 that is the inner item 2 (rest-state x
-s.d. 3.9 cm vs 4.0-4.5 cm for the others, a sampling difference between 32
-training reaches per class): on the first 40 % of reaches to items 3 and 4 its
-model scores 0.2-0.35 nats per frame above the right one; over all folds item 2
-takes 42 % of O(3)'s counted predictions in the first 40 % of reaches.
-
-Cost (core-seconds, measured on a shared 2-core machine, default dataset of
-160 reaches, O(3), 5 folds; timings there vary by ~25 %). Baum-Welch's E-step
-is the cost, and ``TrainingOptions.estep`` chooses how it is computed; the
-algorithm, the initialisation and the seeds are the same either way:
+Baum-Welch's E-step is the cost, and ``TrainingOptions.estep`` chooses how it is
+computed; the algorithm, the initialisation and the seeds are the same either way:
 
 - ``"log"``: hmmlearn's own, one sequence at a time in log space (logsumexp
-  per frame, scipy's ``logsumexp`` for the posteriors). One restart of one
-  fold's bank (4 classes) took about 1.5 s at N_M = 4, 11 s at 16, 63 s at 42.
+  per frame, scipy's ``logsumexp`` for the posteriors);
 - ``"batched"`` (the default, :func:`batched_estep`): the emission densities of
   all frames as two matrix products, then the scaled forward-backward
   recursion (shifted per frame, so nothing underflows; hmmlearn's log step if
@@ -69,29 +44,13 @@ algorithm, the initialisation and the seeds are the same either way:
   recursion below N_M = 12, and above as one matrix product per time step over
   all sequences; ξ and the emission statistics one product each. The
   statistics equal hmmlearn's to ~1e-12 (tests), so EM follows the same path.
+  hmmlearn's own ``implementation="scaling"`` is not used: it underflows on
+  frames far from every state (a failed restart where the log E-step succeeds).
 
-  ============  =======  ===========================  =======
-  N_M (N_B 15)  "log"    hmmlearn ``"scaling"``       batched
-  ============  =======  ===========================  =======
-  4                 115                          37        31
-  16                857                         246       189
-  42               4760                        1110       495
-  ============  =======  ===========================  =======
-
-  (per cell: 15 x the measured N_B = 1 fit time + the scoring, 2.5-4.5 s;
-  measured at N_B = 15, N_M = 4: 27 s). On the quick grid every fold error
-  of every cell is identical with both E-steps (so is the selection: O(4),
-  N_M 8, held-out accuracy 0.739/0.743/0.802), in 94 instead of 269
-  core-seconds; the paper grid projects from 81 to 12 core-hours. hmmlearn's
-  own ``implementation="scaling"`` is not used: it underflows on frames far
-  from every state (a failed restart where the log E-step succeeds).
-- Warm starts across N_M (N_M's fit initialised from N_M - 1's best model with
-  its busiest state split) were measured and not adopted: they halve the EM
-  iterations at N_M = 42 (58 instead of 100) but reach other optima (training
-  log-likelihood -8398 vs -8953 at 42, so other held-out errors), replace the
-  paper's k-means initialisation and make the N_B restarts start from one
-  model, and chain every feature set's 42 cells into one sequence, which a
-  cluster cannot spread.
+Why the default scaler, E-step and initialisation are what they are (held-out
+accuracies of the alternatives, where the early errors come from, the cost of
+a cell per E-step, warm starts across N_M measured and not adopted):
+``docs/hmm_tuning.md``, each number beside the command that measures it.
 """
 
 from __future__ import annotations
@@ -105,17 +64,18 @@ from collections.abc import Sequence
 import numpy as np
 
 from intentsim.systems.prosthesis.hmm_features import (
+    CANDIDATE_FEATURE_SET,
     DEFAULT_WINDOW,
     batch_features,
     check_feature_set,
 )
-from intentsim.systems.prosthesis.item_hmm_bank import ItemHmmBank
+from intentsim.systems.prosthesis.item_hmm_bank import CandidateHmmBank, ItemHmmBank
 
 #: Scaler choices of :class:`TrainingOptions` (module docstring).
 SCALERS = ("class", "pooled", "relative")
 #: E-step choices of :class:`TrainingOptions`: ``"log"`` is hmmlearn's own (log-space
 #: forward-backward, one sequence at a time); ``"batched"`` (:func:`batched_estep`) the
-#: scaled forward-backward over all sequences at once (module docstring, "Cost").
+#: scaled forward-backward over all sequences at once (module docstring).
 ESTEPS = ("batched", "log")
 
 
@@ -128,7 +88,7 @@ class TrainingOptions:
     iteration); ``covariance_type`` ``"diag"`` is eq. 24's diagonal form;
     ``scaler`` one of :data:`SCALERS` (module docstring; ``"class"`` is the paper's);
     ``estep`` one of :data:`ESTEPS` (how Baum-Welch's E-step is computed, the
-    same algorithm either way: module docstring, "Cost").
+    same algorithm either way: module docstring).
     """
 
     n_iter: int = 100
@@ -387,8 +347,9 @@ def fit_class_hmm(sequences: Sequence[np.ndarray], n_states: int, n_restarts: in
 
 def train_bank(reaches_t, reaches_z, labels, scene, feature_set: int, n_states,
                n_restarts: int, seed: int = 0,
-               options: TrainingOptions = TrainingOptions()) -> ItemHmmBank:
-    """Train an item bank: one Gaussian HMM per item of ``scene`` (section 2.4).
+               options: TrainingOptions = TrainingOptions()) -> ItemHmmBank | CandidateHmmBank:
+    """Train an item bank: one Gaussian HMM per item of ``scene`` (section 2.4); for the
+    candidate-relative feature set 5, a :class:`CandidateHmmBank` of two shared models.
 
     Args:
         reaches_t: per-reach sample times (unused by the HMM beyond a length check:
@@ -396,8 +357,8 @@ def train_bank(reaches_t, reaches_z, labels, scene, feature_set: int, n_states,
         reaches_z: per-reach measured palm positions (T_r, 3), NaN rows = dropped frames.
         labels: intended item per reach (R,).
         scene: the :class:`~intentsim.systems.prosthesis.scene.Scene` (items = classes).
-        feature_set: 1..4 (:mod:`~intentsim.systems.prosthesis.hmm_features`).
-        n_states: N_M, one int, or one per class.
+        feature_set: 1..5 (:mod:`~intentsim.systems.prosthesis.hmm_features`).
+        n_states: N_M, one int, or one per class (per item; per model for set 5).
         n_restarts: N_B.
         seed: every random choice is a function of (seed, class, restart).
         options: Baum-Welch settings.
@@ -406,9 +367,11 @@ def train_bank(reaches_t, reaches_z, labels, scene, feature_set: int, n_states,
     n_restarts = as_int(n_restarts, "n_restarts")
     labels = np.asarray(labels)
     k = scene.num_items
-    per_class = [n_states] * k if np.ndim(n_states) == 0 else list(n_states)
-    if len(per_class) != k:
-        raise ValueError(f"n_states must be one int or {k} (one per item), got {n_states!r}")
+    classes = 2 if feature_set == CANDIDATE_FEATURE_SET else k
+    per_class = [n_states] * classes if np.ndim(n_states) == 0 else list(n_states)
+    if len(per_class) != classes:
+        raise ValueError(f"n_states must be one int or {classes} (one per "
+                         f"{'model' if classes == 2 else 'item'}), got {n_states!r}")
     per_class = [as_int(n, "n_states") for n in per_class]
     if len(reaches_z) != len(labels) or len(reaches_t) != len(labels):
         raise ValueError(f"{len(reaches_t)} time arrays, {len(reaches_z)} position arrays and "
@@ -421,6 +384,8 @@ def train_bank(reaches_t, reaches_z, labels, scene, feature_set: int, n_states,
     items = np.asarray(scene.item_positions, dtype=float)
     # (K, T_r, D) per reach: every reach's features w.r.t. every item.
     all_feats = [batch_features(z, items, feature_set, options.window) for z in reaches_z]
+    if feature_set == CANDIDATE_FEATURE_SET:
+        return _train_candidate_bank(all_feats, labels, per_class, n_restarts, seed, options)
     pooled = (np.concatenate([f[labels[r]] for r, f in enumerate(all_feats)])
               if options.scaler == "pooled" else None)
     models, means, scales, report = [], [], [], []
@@ -457,3 +422,36 @@ def train_bank(reaches_t, reaches_z, labels, scene, feature_set: int, n_states,
                   "seed": int(seed), "options": dataclasses.asdict(options),
                   "classes": report},
     )
+
+
+def _train_candidate_bank(all_feats, labels, per_class, n_restarts: int, seed: int,
+                          options: TrainingOptions) -> CandidateHmmBank:
+    """O(5)'s two shared models: λ_target on every reach's features w.r.t. its own item,
+    λ_other on its features w.r.t. each of the other items (module docstring of
+    :mod:`~intentsim.systems.prosthesis.item_hmm_bank`). Scalers as :func:`train_bank`'s:
+    each model's own (``"class"``), or one over both (``"pooled"``, ``"relative"``)."""
+    sets = ([f[labels[r]] for r, f in enumerate(all_feats)],
+            [f[j] for r, f in enumerate(all_feats) for j in range(len(f)) if j != labels[r]])
+    sets = tuple([x for x in seqs if len(x)] for seqs in sets)
+    if not sets[0]:
+        raise ValueError("no training reach with a valid sample")
+    both = np.concatenate(sets[0] + sets[1])
+    models, means, scales, report = [], [], [], []
+    for c, seqs in enumerate(sets):
+        X = np.concatenate(seqs)
+        basis = X if options.scaler == "class" else both
+        mean, scale = basis.mean(axis=0), basis.std(axis=0)
+        scale[~(scale > 1e-12)] = 1.0
+        model, score, failed = fit_class_hmm([(x - mean) / scale for x in seqs], per_class[c],
+                                             n_restarts, derived_seed(seed, c), options)
+        models.append(model)
+        means.append(mean)
+        scales.append(scale)
+        report.append({"log_likelihood": score, "failed_restarts": failed,
+                       "n_sequences": len(seqs), "n_samples": int(X.shape[0])})
+    return CandidateHmmBank.from_hmmlearn(
+        models, scaler_mean=np.array(means), scaler_scale=np.array(scales),
+        moving_average_window=options.window,
+        training={"feature_set": CANDIDATE_FEATURE_SET, "n_states": per_class,
+                  "n_restarts": n_restarts, "seed": int(seed),
+                  "options": dataclasses.asdict(options), "classes": report})

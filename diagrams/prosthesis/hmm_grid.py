@@ -72,8 +72,9 @@ class GridSpec:
 
 
 GRIDS = {
-    # Small enough for a few minutes on two cores; brackets the paper's choice (O3, N_M = 4).
-    "quick": GridSpec("quick", (1, 2, 3, 4), (1, 2, 4, 8), 2),
+    # Small enough for a few minutes on two cores; brackets the paper's choice (O3, N_M = 4),
+    # with the candidate-relative O(5) beside the paper's four sets.
+    "quick": GridSpec("quick", (1, 2, 3, 4, 5), (1, 2, 4, 8), 2),
     # Section 3: N_M in 1..42, N_B = 15, every feature set.
     "paper": GridSpec("paper", (1, 2, 3, 4), tuple(range(1, 43)), 15),
 }

@@ -16,13 +16,13 @@ import numpy as np
 
 from intentsim.diagrams.prosthesis import metrics
 from intentsim.systems.prosthesis.hmm_features import valid_rows
-from intentsim.systems.prosthesis.item_hmm_bank import ItemHmmBank, prefix_log_likelihoods
+from intentsim.systems.prosthesis.item_hmm_bank import ProsthesisBank, prefix_log_likelihoods
 
 #: Frames before the particle filter's first decision (T + Q), excluded from every basis.
 DEFAULT_WARMUP = 25
 
 
-def online_predictions(bank: ItemHmmBank, z, items=None) -> np.ndarray:
+def online_predictions(bank: ProsthesisBank, z, items=None) -> np.ndarray:
     """Predicted item after every frame of a reach (T,), as the ItemHmmClassifier outputs it.
 
     Dropped (NaN) frames repeat the previous prediction; −1 before the first valid frame.
@@ -37,7 +37,7 @@ def online_predictions(bank: ItemHmmBank, z, items=None) -> np.ndarray:
     return out
 
 
-def classification_error(bank: ItemHmmBank, reaches_z, labels, items=None,
+def classification_error(bank: ProsthesisBank, reaches_z, labels, items=None,
                          warmup: int = DEFAULT_WARMUP) -> dict[str, float | None]:
     """Mean per-reach error on each basis (``{"100", "75", "50"}``; None if no reach counts).
 
@@ -49,5 +49,6 @@ def classification_error(bank: ItemHmmBank, reaches_z, labels, items=None,
         pred = online_predictions(bank, z, items)
         scores.append(metrics.reach_scores(pred, int(label), None, np.zeros(len(pred)), 1.0,
                                            warmup))
-    table = metrics.aggregate(scores, np.asarray(labels), bank.n_classes)
+    num_items = bank.n_classes if items is None else len(items)
+    table = metrics.aggregate(scores, np.asarray(labels), num_items)
     return {b: None if a is None else 1.0 - a for b, a in table["accuracy"].items()}

@@ -25,6 +25,28 @@ Feature sets (dimension D):
    which is why the paper finds it worst ("optimised for translational
    invariance, not a desirable property for this problem").
 
+5. ``O(5)``, candidate-relative (not the paper's; issue 23): for candidate κ,
+   with ``d_0 = max(‖o^[κ] − z_0‖, D_MIN)`` the scale of the reach toward it,
+   ``u_0`` the unit direction from z_0 to it, ``u_t`` from z_t to it, and the
+   velocity ``v_t = (z_t − z_{t−m}) / m``, ``m = min(t, 3)`` samples (0 at the
+   first; a 3-frame difference, smoother than Δz):
+
+   * progress ``1 − ‖z_t − o^[κ]‖ / d_0`` (0 at the start, 1 at the item),
+   * lateral deviation ``‖w − (w·u_0) u_0‖ / d_0``, ``w = z_t − z_0``, from the
+     straight line toward κ,
+   * speed toward κ ``(v_t · u_t) / d_0`` and across ``‖v_t − (v_t·u_t) u_t‖ / d_0``
+     (per frame, in units of the reach's length).
+
+   Every feature is invariant to where the table is, how it is turned and how
+   large the reach is, and is computed the same way for every candidate: one
+   model can score any candidate of any scene, so a bank of O(5) is not one
+   model per item but one *shared* pair (the reach toward the target, and the
+   reach as seen from a candidate that is not the target) scored once per
+   candidate (:class:`~intentsim.systems.prosthesis.item_hmm_bank.CandidateHmmBank`).
+   ``D_MIN`` (1 cm) only keeps a candidate at the start point finite; an item
+   that close is where the hand already is. It needs a window W ≥ 4 (the
+   stream's ring holds the last W positions).
+
 Samples whose position is not finite (tracker dropouts) are skipped, not
 propagated: they produce no feature row, do not enter the moving average, and
 ``Δz`` of the next valid sample is taken against the last valid one.
@@ -47,25 +69,35 @@ FEATURE_SETS = {
     2: "moving average of the relative position",
     3: "relative position and first difference [z^k_t, dz_t]",
     4: "displacement from the first sample and first difference [z_t - z_0, dz_t]",
+    5: "candidate-relative: progress, lateral deviation, speed toward and across",
 }
-FEATURE_DIMENSIONS = {1: 3, 2: 3, 3: 6, 4: 6}
+FEATURE_DIMENSIONS = {1: 3, 2: 3, 3: 6, 4: 6, 5: 4}
+#: The candidate-relative feature set, whose models are shared by all items.
+CANDIDATE_FEATURE_SET = 5
+#: O(5)'s velocity: a difference over this many samples.
+VELOCITY_SAMPLES = 3
+#: O(5)'s smallest reach scale d_0 (m): keeps a candidate at the start point finite.
+D_MIN = 0.01
 
 #: The paper's moving-average window (section 3).
 DEFAULT_WINDOW = 10
 
 
 def check_feature_set(feature_set) -> int:
-    """The feature set number as int; ValueError unless it is one of 1..4."""
+    """The feature set number as int; ValueError unless it is one of 1..5."""
     if isinstance(feature_set, (bool, np.bool_)) or feature_set not in FEATURE_SETS:
         raise ValueError(f"feature_set must be one of {sorted(FEATURE_SETS)}, got {feature_set!r}")
     return int(feature_set)
 
 
-def _check_window(window) -> int:
+def _check_window(window, feature_set: int = 1) -> int:
     if isinstance(window, (bool, np.bool_)) or not isinstance(window, (int, np.integer)) or (
         window < 1
     ):
         raise ValueError(f"moving-average window must be an integer >= 1, got {window!r}")
+    if feature_set == CANDIDATE_FEATURE_SET and window <= VELOCITY_SAMPLES:
+        raise ValueError(f"feature set 5 needs a window >= {VELOCITY_SAMPLES + 1} (its "
+                         f"velocity reads the last {VELOCITY_SAMPLES} samples), got {window}")
     return int(window)
 
 
@@ -86,8 +118,33 @@ def valid_rows(z) -> np.ndarray:
     return np.all(np.isfinite(z), axis=1)
 
 
+def candidate_features(z, z0, v, items) -> np.ndarray:
+    """O(5) (module docstring) of samples ``z`` (..., 3) with velocities ``v`` (..., 3) from
+    the reach's start ``z0`` (3,), w.r.t. every item: (K, ..., 4)."""
+    items = items.reshape((items.shape[0],) + (1,) * (z.ndim - 1) + (3,))
+    start = items - z0  # (K, 1.., 3)
+    length = np.linalg.norm(start, axis=-1, keepdims=True)
+    scale = np.maximum(length, D_MIN)
+    u0 = np.divide(start, length, out=np.zeros_like(start), where=length > 1e-12)
+    w = z - z0
+    along = np.sum(w * u0, axis=-1, keepdims=True)
+    lateral = np.linalg.norm(w - along * u0, axis=-1, keepdims=True) / scale
+    to_item = items - z
+    distance = np.linalg.norm(to_item, axis=-1, keepdims=True)
+    u = np.where(distance > 1e-12, to_item / np.maximum(distance, 1e-12), u0)
+    toward = np.sum(v * u, axis=-1, keepdims=True)
+    across = np.linalg.norm(v - toward * u, axis=-1, keepdims=True)
+    return np.concatenate([1.0 - distance / scale, lateral, toward / scale, across / scale],
+                          axis=-1)
+
+
 def _assemble(feature_set, z, z_avg, z0, dz, items) -> np.ndarray:
     """Features (K, T, D) from per-sample z, z̃, z_0 and Δz, each (T, 3)."""
+    if feature_set == CANDIDATE_FEATURE_SET:
+        lag = np.minimum(np.arange(len(z)), VELOCITY_SAMPLES)
+        v = np.zeros_like(z)
+        v[1:] = (z[1:] - z[np.arange(1, len(z)) - lag[1:]]) / lag[1:, None]
+        return candidate_features(z, z0, v, items)
     rel = z[None, :, :] - items[:, None, :]
     k = items.shape[0]
     if feature_set == 1:
@@ -114,7 +171,7 @@ def batch_features(z, items, feature_set: int, window: int = DEFAULT_WINDOW) -> 
         the observation of the t-th valid sample computed w.r.t. item κ.
     """
     feature_set = check_feature_set(feature_set)
-    window = _check_window(window)
+    window = _check_window(window, feature_set)
     items = _check_items(items)
     z = np.asarray(z, dtype=float)
     z = z[valid_rows(z)]
@@ -164,7 +221,7 @@ def stream_step(
         ``(state, None)`` (state unchanged) if z is not finite.
     """
     feature_set = check_feature_set(feature_set)
-    window = _check_window(window)
+    window = _check_window(window, feature_set)
     items = _check_items(items)
     state = np.asarray(state, dtype=float)
     if state.shape != (stream_state_size(window),):
@@ -189,6 +246,10 @@ def stream_step(
     ring = new[_RING:].reshape(window, 3)
     ring[n % window] = z
     filled = min(n + 1, window)
+    if feature_set == CANDIDATE_FEATURE_SET:
+        lag = min(n, VELOCITY_SAMPLES)
+        v = (z - ring[(n - lag) % window]) / lag if lag else np.zeros(3)
+        return new, candidate_features(z, new[_Z0], v, items)
     return new, _assemble_one(feature_set, z, ring, filled, new[_Z0], dz, items)
 
 

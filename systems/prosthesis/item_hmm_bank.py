@@ -16,6 +16,23 @@ it: metadata ``feature_set`` and ``moving_average_window``, arrays
 ``scaler_mean``, ``scaler_scale`` (K, D) and ``item_positions`` (K, 3).
 :func:`load_item_bank` reads a bank file (``models/prosthesis_hmm.npz``).
 
+The candidate-relative feature set O(5) (issue 23) is scored by a
+:class:`CandidateHmmBank` instead: not one model per item but two shared by all
+items, λ_target (the reach as seen from the item it goes to) and λ_other (as
+seen from an item it does not go to), each standardised with its own scaler
+(log Jacobian added, as above). Candidate κ of any scene scores the
+log-likelihood ratio
+
+    s_κ(t) = log p(O^[κ]_1..O^[κ]_t | λ_target) − log p(O^[κ]_1..O^[κ]_t | λ_other),
+
+and the bank classifies by its maximum (eq. 23 with the ratio for the
+likelihood: a background model as in speaker verification, Reynolds, Quatieri
+and Dunn, Digital Signal Processing 2000). λ_target alone would score every
+candidate's sequence against one density and prefer the sequences that are
+merely typical; the ratio asks which candidate looks more like a target than
+like a non-target. Nothing in it depends on the items' number or place: it
+runs on any scene, and its file holds no item positions.
+
 Scoring, two forms that give the same numbers: :func:`prefix_log_likelihoods`
 over a whole reach (training and evaluation) and :func:`prosthesis_step` one
 tracker sample at a time over a small :class:`OnlineState` (the
@@ -32,6 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from intentsim.systems.prosthesis.hmm_features import (
+    CANDIDATE_FEATURE_SET,
     DEFAULT_WINDOW,
     FEATURE_DIMENSIONS,
     batch_features,
@@ -48,10 +66,74 @@ from intentsim.systems.shared.hmm_forward import (
 
 #: The emission type of an item bank's models (the file's ``kind``).
 ITEM_BANK_KIND = "gaussian"
+#: A candidate bank's two classes: the model of the target, and the one of the others.
+CANDIDATE_CLASSES = ("target", "other")
+
+
+def _check_feature_meta(bank: HmmBank) -> tuple[int, int]:
+    """(feature set, moving-average window) from a bank's metadata, checked against its
+    models' dimension."""
+    if bank.kind != ITEM_BANK_KIND:
+        raise ValueError(f"an item bank needs Gaussian HMMs, got {bank.kind} ones")
+    fs = check_feature_set(bank.metadata.get("feature_set"))
+    if FEATURE_DIMENSIONS[fs] != bank.n_features:
+        raise ValueError(f"feature set {fs} has {FEATURE_DIMENSIONS[fs]} features but the "
+                         f"models have {bank.n_features}")
+    w = bank.metadata.get("moving_average_window")
+    if isinstance(w, bool) or not isinstance(w, (int, np.integer)) or w < 1:
+        raise ValueError(f"moving_average_window must be an integer >= 1, got {w!r}")
+    return fs, int(w)
+
+
+def _read_arrays(view, shapes: dict[str, tuple[int, ...]]) -> None:
+    for name, shape in shapes.items():
+        value = view.bank.arrays.get(name)
+        if value is None:
+            raise ValueError(f"an item bank needs {name}")
+        if value.shape != shape or not np.all(np.isfinite(value)):
+            raise ValueError(f"{name} must be finite with shape {shape}, got {value.shape}")
+        object.__setattr__(view, name, value)
+    if np.any(view.scaler_scale <= 0):
+        raise ValueError("scaler_scale must be positive")
+
+
+class _ScaledBank(BankView):
+    """What both prosthesis banks do with their models and per-class scalers."""
+
+    # ------------------------------------------------------------ the models
+
+    @property
+    def n_restarts(self) -> int | None:
+        """Baum-Welch restarts N_B the bank was trained with (training metadata), if known."""
+        value = self.training.get("n_restarts")
+        return None if value is None else int(value)
+
+    def with_training(self, training: dict) -> _ScaledBank:
+        """The same bank with other training provenance."""
+        return type(self)(dataclasses.replace(self.bank, training=training))
+
+    def to_hmmlearn(self, k: int):
+        """Class k's trained model as an hmmlearn ``GaussianHMM``."""
+        return self.bank.to_hmmlearn(k)
+
+    def save(self, path) -> Path:
+        """Write the bank file (:func:`~intentsim.systems.shared.hmm_bank.save_bank`)."""
+        return save_bank(self.bank, path)
+
+    # ------------------------------------------------------------ features
+
+    @functools.cached_property
+    def log_jacobian(self) -> np.ndarray:
+        """Per-observation log Jacobian of each class's scaler (K,)."""
+        return -np.sum(np.log(self.scaler_scale), axis=1)
+
+    def scale(self, k: int, features) -> np.ndarray:
+        """Features (..., D) standardised with class k's scaler."""
+        return (np.asarray(features, dtype=float) - self.scaler_mean[k]) / self.scaler_scale[k]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class ItemHmmBank(BankView):
+class ItemHmmBank(_ScaledBank):
     """Per-item Gaussian HMMs and their feature set, scalers and item positions.
 
     Build with :meth:`from_hmmlearn` / :meth:`from_models`, or :func:`load_item_bank`.
@@ -76,29 +158,15 @@ class ItemHmmBank(BankView):
         bank = self.bank
         if not isinstance(bank, HmmBank):
             raise TypeError(f"bank must be an HmmBank, got {type(bank).__name__}")
-        if bank.kind != ITEM_BANK_KIND:
-            raise ValueError(f"an item bank needs Gaussian HMMs, got {bank.kind} ones")
-        k, d = bank.n_classes, bank.n_features
-        fs = check_feature_set(bank.metadata.get("feature_set"))
-        if FEATURE_DIMENSIONS[fs] != d:
-            raise ValueError(
-                f"feature set {fs} has {FEATURE_DIMENSIONS[fs]} features but the models have {d}"
-            )
-        w = bank.metadata.get("moving_average_window")
-        if isinstance(w, bool) or not isinstance(w, (int, np.integer)) or w < 1:
-            raise ValueError(f"moving_average_window must be an integer >= 1, got {w!r}")
+        fs, w = _check_feature_meta(bank)
+        if fs == CANDIDATE_FEATURE_SET:
+            raise ValueError("feature set 5 is candidate-relative: its bank is a "
+                             "CandidateHmmBank, not one model per item")
         object.__setattr__(self, "feature_set", fs)
-        object.__setattr__(self, "moving_average_window", int(w))
-        for name, shape in (("scaler_mean", (k, d)), ("scaler_scale", (k, d)),
-                            ("item_positions", (k, 3))):
-            value = bank.arrays.get(name)
-            if value is None:
-                raise ValueError(f"an item bank needs {name}")
-            if value.shape != shape or not np.all(np.isfinite(value)):
-                raise ValueError(f"{name} must be finite with shape {shape}, got {value.shape}")
-            object.__setattr__(self, name, value)
-        if np.any(self.scaler_scale <= 0):
-            raise ValueError("scaler_scale must be positive")
+        object.__setattr__(self, "moving_average_window", w)
+        k, d = bank.n_classes, bank.n_features
+        _read_arrays(self, {"scaler_mean": (k, d), "scaler_scale": (k, d),
+                            "item_positions": (k, 3)})
 
     @classmethod
     def from_models(cls, classes, models, *, feature_set: int, scaler_mean, scaler_scale,
@@ -119,37 +187,6 @@ class ItemHmmBank(BankView):
         return cls.from_models(classes, [HmmParameters.from_hmmlearn(m) for m in models],
                                **fields)
 
-    # ------------------------------------------------------------ the models
-
-    @property
-    def n_restarts(self) -> int | None:
-        """Baum-Welch restarts N_B the bank was trained with (training metadata), if known."""
-        value = self.training.get("n_restarts")
-        return None if value is None else int(value)
-
-    def with_training(self, training: dict) -> ItemHmmBank:
-        """The same bank with other training provenance."""
-        return ItemHmmBank(dataclasses.replace(self.bank, training=training))
-
-    def to_hmmlearn(self, k: int):
-        """Class k's trained model as an hmmlearn ``GaussianHMM``."""
-        return self.bank.to_hmmlearn(k)
-
-    def save(self, path) -> Path:
-        """Write the bank file (:func:`~intentsim.systems.shared.hmm_bank.save_bank`)."""
-        return save_bank(self.bank, path)
-
-    # ------------------------------------------------------------ features
-
-    @functools.cached_property
-    def log_jacobian(self) -> np.ndarray:
-        """Per-observation log Jacobian of each class's scaler (K,)."""
-        return -np.sum(np.log(self.scaler_scale), axis=1)
-
-    def scale(self, k: int, features) -> np.ndarray:
-        """Features (..., D) standardised with class k's scaler."""
-        return (np.asarray(features, dtype=float) - self.scaler_mean[k]) / self.scaler_scale[k]
-
     def items_for(self, scene=None) -> np.ndarray:
         """Item positions (K, 3) to compute features against: the scene's, else the bank's.
 
@@ -162,6 +199,60 @@ class ItemHmmBank(BankView):
         return np.asarray(scene.item_positions, dtype=float)
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
+class CandidateHmmBank(_ScaledBank):
+    """The two shared models of the candidate-relative feature set O(5) (module docstring):
+    classes :data:`CANDIDATE_CLASSES`, scalers (2, D), no item positions: it scores the
+    items of whatever scene it runs on.
+
+    Build with :meth:`from_hmmlearn` or :func:`load_item_bank`.
+    """
+
+    bank: HmmBank
+    feature_set: int = dataclasses.field(init=False)
+    moving_average_window: int = dataclasses.field(init=False)
+    scaler_mean: np.ndarray = dataclasses.field(init=False, repr=False)
+    scaler_scale: np.ndarray = dataclasses.field(init=False, repr=False)
+
+    def __post_init__(self):
+        bank = self.bank
+        if not isinstance(bank, HmmBank):
+            raise TypeError(f"bank must be an HmmBank, got {type(bank).__name__}")
+        fs, w = _check_feature_meta(bank)
+        if fs != CANDIDATE_FEATURE_SET or bank.classes != CANDIDATE_CLASSES:
+            raise ValueError(f"a candidate bank holds feature set {CANDIDATE_FEATURE_SET} "
+                             f"models of classes {CANDIDATE_CLASSES}, got feature set {fs}, "
+                             f"classes {bank.classes}")
+        object.__setattr__(self, "feature_set", fs)
+        object.__setattr__(self, "moving_average_window", w)
+        d = bank.n_features
+        _read_arrays(self, {"scaler_mean": (2, d), "scaler_scale": (2, d)})
+
+    @classmethod
+    def from_hmmlearn(cls, models, *, scaler_mean, scaler_scale,
+                      moving_average_window: int = DEFAULT_WINDOW,
+                      training: dict | None = None) -> CandidateHmmBank:
+        """A bank from the fitted hmmlearn ``GaussianHMM`` of the target and of the others."""
+        return cls(HmmBank(
+            CANDIDATE_CLASSES, tuple(HmmParameters.from_hmmlearn(m) for m in models),
+            training=training or {},
+            metadata={"feature_set": CANDIDATE_FEATURE_SET,
+                      "moving_average_window": moving_average_window},
+            arrays={"scaler_mean": np.asarray(scaler_mean, dtype=float),
+                    "scaler_scale": np.asarray(scaler_scale, dtype=float)}))
+
+    def items_for(self, scene=None) -> np.ndarray:
+        """The scene's item positions (K, 3), any K >= 2: the bank has none of its own."""
+        if scene is None:
+            raise ValueError("a candidate-relative HMM bank holds no item positions: give "
+                             "the scene whose items it scores")
+        return np.asarray(scene.item_positions, dtype=float)
+
+
+#: Either prosthesis bank.
+ProsthesisBank = ItemHmmBank | CandidateHmmBank
+
+
 def check_scene(bank: ItemHmmBank, scene) -> None:
     """ValueError unless ``scene`` has one item per class of ``bank``."""
     if scene.num_items != bank.n_classes:
@@ -171,16 +262,23 @@ def check_scene(bank: ItemHmmBank, scene) -> None:
         )
 
 
-def load_item_bank(path, scene=None) -> ItemHmmBank:
-    """Read an item bank file (:func:`~intentsim.systems.shared.hmm_bank.load_bank` of kind
-    ``"gaussian"``); with ``scene``, its item count must match the bank's classes.
+def _convert(bank: HmmBank) -> ProsthesisBank:
+    if bank.metadata.get("feature_set") == CANDIDATE_FEATURE_SET:
+        return CandidateHmmBank(bank)
+    return ItemHmmBank(bank)
+
+
+def load_item_bank(path, scene=None) -> ProsthesisBank:
+    """Read a prosthesis bank file (:func:`~intentsim.systems.shared.hmm_bank.load_bank` of
+    kind ``"gaussian"``): an :class:`ItemHmmBank`, or a :class:`CandidateHmmBank` for feature
+    set 5; with ``scene``, an item bank's item count must match its classes.
 
     Raises:
         ValueError: naming the file, for anything that is not a valid item bank
             (as ``load_bank``, and a wrong item count).
     """
-    bank = load_bank(path, kind=ITEM_BANK_KIND, convert=ItemHmmBank)
-    if scene is not None:
+    bank = load_bank(path, kind=ITEM_BANK_KIND, convert=_convert)
+    if scene is not None and isinstance(bank, ItemHmmBank):
         try:
             check_scene(bank, scene)
         except ValueError as e:
@@ -191,18 +289,20 @@ def load_item_bank(path, scene=None) -> ItemHmmBank:
 # ---------------------------------------------------------------- scoring
 
 
-def prefix_log_likelihoods(bank: ItemHmmBank, z, items=None) -> np.ndarray:
+def prefix_log_likelihoods(bank: ProsthesisBank, z, items=None) -> np.ndarray:
     """Online log-likelihoods of the bank over a whole reach.
 
     Args:
-        bank: the item bank.
+        bank: the item bank (or a candidate bank: then the log-likelihood ratios s_κ).
         z: palm positions (T, 3); non-finite rows are skipped.
-        items: (K, 3) item positions; default the bank's.
+        items: (K, 3) item positions; default the bank's (a candidate bank needs them).
 
     Returns:
         (K, T') with ``[κ, t] = log p(O^[κ]_1..O^[κ]_t | λ_κ)`` over the valid rows:
         what :func:`prosthesis_step` holds after the t-th valid sample.
     """
+    if isinstance(bank, CandidateHmmBank):
+        return _candidate_prefix(bank, z, items)
     items = bank.item_positions if items is None else np.asarray(items, dtype=float)
     feats = batch_features(z, items, bank.feature_set, bank.moving_average_window)
     steps = np.arange(1, feats.shape[1] + 1)
@@ -212,6 +312,20 @@ def prefix_log_likelihoods(bank: ItemHmmBank, z, items=None) -> np.ndarray:
             for k, m in enumerate(bank.models)
         ]
     ) if feats.shape[1] else np.zeros((bank.n_classes, 0))
+
+
+def _candidate_prefix(bank: CandidateHmmBank, z, items) -> np.ndarray:
+    if items is None:
+        raise ValueError("a candidate-relative HMM bank needs the items it scores")
+    items = np.asarray(items, dtype=float)
+    feats = batch_features(z, items, bank.feature_set, bank.moving_average_window)
+    if not feats.shape[1]:
+        return np.zeros((items.shape[0], 0))
+    steps = np.arange(1, feats.shape[1] + 1)
+    target, other = (
+        np.stack([forward_log_likelihoods(m, bank.scale(c, f)) for f in feats])
+        + steps * bank.log_jacobian[c] for c, m in enumerate(bank.models))
+    return target - other
 
 
 def alpha_offsets(bank: ItemHmmBank) -> np.ndarray:
@@ -234,14 +348,18 @@ class OnlineState:
     count: int
 
 
-def initial_online_state(bank: ItemHmmBank) -> OnlineState:
-    """State before the first sample: uniform evidence (log-likelihoods 0)."""
-    return OnlineState(
-        features=np.zeros(stream_state_size(bank.moving_average_window)),
-        alphas=np.zeros(int(alpha_offsets(bank)[-1])),
-        log_likelihoods=np.zeros(bank.n_classes),
-        count=0,
-    )
+def initial_online_state(bank: ProsthesisBank, num_items: int | None = None) -> OnlineState:
+    """State before the first sample: uniform evidence (log-likelihoods 0). A candidate
+    bank keeps both models' filtered distributions for each of ``num_items`` candidates
+    (packed candidate-major, :func:`alpha_offsets` per candidate)."""
+    if isinstance(bank, CandidateHmmBank):
+        if num_items is None:
+            raise ValueError("a candidate-relative HMM bank needs the number of items")
+        k, alphas = int(num_items), int(num_items) * int(alpha_offsets(bank)[-1])
+    else:
+        k, alphas = bank.n_classes, int(alpha_offsets(bank)[-1])
+    return OnlineState(features=np.zeros(stream_state_size(bank.moving_average_window)),
+                       alphas=np.zeros(alphas), log_likelihoods=np.zeros(k), count=0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -295,8 +413,9 @@ def _stacked_step(st: _Stacked, feats: np.ndarray, alphas: np.ndarray | None):
     return w / c[:, None], peak[:, 0] + np.log(c)
 
 
-def prosthesis_step(bank: ItemHmmBank, items, state: OnlineState, z) -> OnlineState:
-    """One tracker sample: O(Σ_κ N_κ²) whatever the reach length.
+def prosthesis_step(bank: ProsthesisBank, items, state: OnlineState, z) -> OnlineState:
+    """One tracker sample: O(Σ_κ N_κ²) whatever the reach length (a candidate bank:
+    O(K Σ_c N_c²)).
 
     A non-finite ``z`` is skipped (the same state is returned).
     """
@@ -305,6 +424,8 @@ def prosthesis_step(bank: ItemHmmBank, items, state: OnlineState, z) -> OnlineSt
     )
     if feats is None:
         return state
+    if isinstance(bank, CandidateHmmBank):
+        return _candidate_step(bank, state, features, feats)
     st = _stacked(bank)
     if st is not None:
         k, n = st.log_start.shape
@@ -323,4 +444,22 @@ def prosthesis_step(bank: ItemHmmBank, items, state: OnlineState, z) -> OnlineSt
         alpha, log_c = forward_step(m, prev, m.emissions.log_prob(x)[0])
         alphas[offsets[k]:offsets[k + 1]] = alpha
         ll[k] += log_c + bank.log_jacobian[k]
+    return OnlineState(features, alphas, ll, state.count + 1)
+
+
+def _candidate_step(bank: CandidateHmmBank, state: OnlineState, features: np.ndarray,
+                    feats: np.ndarray) -> OnlineState:
+    """Both models' forward step for every candidate; the ratio's increment."""
+    offsets = alpha_offsets(bank)
+    width = int(offsets[-1])
+    alphas = state.alphas.copy()
+    ll = state.log_likelihoods.copy()
+    for k, f in enumerate(feats):
+        for c, m in enumerate(bank.models):
+            rows = slice(k * width + offsets[c], k * width + offsets[c + 1])
+            x = bank.scale(c, f)[None, :]
+            alpha, log_c = forward_step(m, None if state.count == 0 else alphas[rows],
+                                        m.emissions.log_prob(x)[0])
+            alphas[rows] = alpha
+            ll[k] += (log_c + bank.log_jacobian[c]) * (1.0 if c == 0 else -1.0)
     return OnlineState(features, alphas, ll, state.count + 1)
