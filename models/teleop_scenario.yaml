@@ -73,6 +73,6 @@ classifier: !HmmBank
   model: ''                         # '': the shipped model for these signals
   period: 0.001
   windows: [2, 3, 4]                # chosen on training seeds (examples/teleop_window_selection.py); the paper's: [8, 10, 12]
-  min_symbols: 0                    # 0: the shortest window
+  min_symbols: 0                    # symbols before the first decision; 0: min(windows)
 assistance: !NoAssistance {}        # or !PhaseAssistance {source: recognised|true_phase|always, ...}
 log_period: 0.01

@@ -1,6 +1,7 @@
 """HumanOperator (planner + C++ impedance) in isolation, and closing the loop with the
 haptic interface."""
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -12,10 +13,13 @@ from pydrake.systems.primitives import LogVectorOutput
 from intentsim.systems.teleop import operator_planning as op
 from intentsim.systems.teleop.admittance_haptic_interface import AdmittanceHapticInterface
 from intentsim.systems.teleop.human_operator import (
+    PLANNER_STATE_SIZE,
     HumanOperator,
     encode_samples,
     initial_hold,
+    pack_planner_state,
     playback_filter,
+    unpack_planner_state,
 )
 
 OLD_LAW = Path(__file__).with_name("teleop_old_impedance_law.npz")
@@ -33,13 +37,38 @@ def test_ports_and_outputs():
     force = system.GetOutputPort("hand_force").Eval(context)[0]
     assert force == pytest.approx(op.hand_force(state, 0.0, 0.01, 0.02, system.params),
                                   abs=1e-12)
-    assert system.GetOutputPort("true_phase").Eval(context)[0] == state[op.S_PHASE]
+    assert system.GetOutputPort("true_phase").Eval(context)[0] == state.task.phase
     np.testing.assert_array_equal(system.GetOutputPort("task").Eval(context),
-                                  [state[op.S_TASK_START], state[op.S_GOAL]])
+                                  [state.task.start_position, state.task.goal])
+    assert system.GetOutputPort("task_index").Eval(context)[0] == state.task.index == 0
     assert system.GetOutputPort("hand_reference").Eval(context)[0] == op.reference(state, 0)[0]
     # The force reads the device (the C++ gain): fed from a state output in diagrams.
     assert system.HasDirectFeedthrough(0, 0)
     assert not system.HasDirectFeedthrough(0, 1)
+
+
+def test_the_planner_state_packs_into_the_context_and_back():
+    """The dataclass is packed to the context's float vector and back exactly, every
+    field in its own slot."""
+    params = op.OperatorParameters()
+    state = op.initial_state(3, 0.1, 0.0, params)
+    for k in range(1, 200):  # through push and slip, with a pushed state
+        state = op.planner_step(state, 3, 0.005 * k, 0.1, 0.05 if k > 100 else 0.0, params)
+    assert state.push.direction != 0.0 and state.task.index == 0
+    values = pack_planner_state(state)
+    assert len(values) == PLANNER_STATE_SIZE and all(type(v) is float for v in values)
+    assert unpack_planner_state(values) == state
+    assert type(unpack_planner_state(values).mode) is int
+    # Distinct values land in distinct fields.
+    assert unpack_planner_state(np.arange(PLANNER_STATE_SIZE, dtype=float)).felt.samples == (
+        PLANNER_STATE_SIZE - 1)
+    with pytest.raises(ValueError, match=f"{PLANNER_STATE_SIZE} values"):
+        unpack_planner_state(values[:-1])
+    system = HumanOperator(seed=3)
+    context = system.CreateDefaultContext()
+    system.planner.set_planner_state(system.GetMutableSubsystemContext(system.planner,
+                                                                       context), state)
+    assert system.planner_state(context) == state
 
 
 def test_playback_filter_plays_the_announced_samples():
@@ -81,14 +110,14 @@ def test_the_force_equals_the_recorded_pre_issue_16_law():
         pc = system.GetMutableSubsystemContext(planner, context)
         for i in rows:
             assert d["stiffness"][i] == k and d["damping"][i] == b
-            s = system.planner_state(context)
-            t = float(d["t"][i])
-            s[op.S_REF_T0], s[op.S_REF_X] = t, float(d["x_r"][i])
-            s[op.S_REF_U] = s[op.S_REF_V] = float(d["v_r"][i])
-            s[op.S_REF_A], s[op.S_PUSH_OFFSET] = float(d["a_r"][i]), float(d["push"][i])
-            s[op.S_PUSH_DIRECTION] = 0.0
-            s[op.S_MASS_ESTIMATE] = float(d["mass_estimate"][i])
-            s[op.S_FRICTION_ESTIMATE] = float(d["friction_estimate"][i])
+            t, v_r = float(d["t"][i]), float(d["v_r"][i])
+            s = dataclasses.replace(
+                system.planner_state(context),
+                reference=op.Reference(t, float(d["x_r"][i]), v_r, v_r, float(d["a_r"][i]),
+                                       float(d["push"][i])),
+                push=op.Push(direction=0.0),
+                mass_estimate=float(d["mass_estimate"][i]),
+                friction_estimate=float(d["friction_estimate"][i]))
             planner.set_planner_state(pc, s, t)  # and the drive it announces from it
             context.SetTime(t)
             system.get_input_port(0).FixValue(context, [d["x"][i], d["v"][i]])
@@ -171,3 +200,21 @@ def test_same_seed_same_run_other_seed_other_run():
     a, b, c = closed_loop(3, 2.0), closed_loop(3, 2.0), closed_loop(4, 2.0)
     np.testing.assert_array_equal(a["object_state"], b["object_state"])
     assert not np.array_equal(a["object_state"], c["object_state"])
+
+
+def test_unassisted_runs_never_rescale_the_friction(monkeypatch):
+    """``surprise_ratio`` lies below what the plain object's slips and glides feel like:
+    without assistance nothing surprises the operator (``friction_scale`` stays 1)."""
+    scales, modes, step = set(), set(), op.planner_step
+
+    def recording(state, *args):
+        new = step(state, *args)
+        scales.add(new.friction_scale)
+        modes.add(new.mode)
+        return new
+
+    monkeypatch.setattr(op, "planner_step", recording)
+    for seed in (3, 4):
+        closed_loop(seed, 20.0)
+    assert {op.MODE_SLIP, op.MODE_SUSTAIN, op.MODE_GLIDE, op.MODE_RELEASE} <= modes
+    assert scales == {1.0}

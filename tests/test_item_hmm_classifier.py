@@ -166,8 +166,14 @@ def test_constructor_errors():
         ItemHmmClassifier(categorical_bank())
     with pytest.raises(ValueError, match="period"):
         ItemHmmClassifier(gaussian_bank(), period=0.0)
+    with pytest.raises(ValueError, match="period"):
+        ItemHmmClassifier(gaussian_bank(), period=float("inf"))
+    with pytest.raises(ValueError, match="offset"):
+        ItemHmmClassifier(gaussian_bank(), offset=-0.01)
     with pytest.raises(ValueError, match="undecided_steps"):
         ItemHmmClassifier(gaussian_bank(), undecided_steps=-1)
+    with pytest.raises(ValueError, match="undecided_steps"):
+        ItemHmmClassifier(gaussian_bank(), undecided_steps=True)
     with pytest.raises(TypeError, match="windows"):  # a phase classifier's argument
         ItemHmmClassifier(gaussian_bank(), windows=(8,))
 

@@ -1,5 +1,6 @@
 """The operator's response to an assisted object (issue 15): what it feels, pure core."""
 
+import dataclasses
 import math
 
 import pytest
@@ -16,34 +17,32 @@ def transport_seed():
 def test_an_early_slip_is_felt_as_less_friction_and_the_push_lightens():
     seed = transport_seed()
     s = op.initial_state(seed, 0.0, 0.0, P)
-    d = math.copysign(1.0, s[op.S_GOAL])
-    assert s[op.S_FRICTION_SCALE] == 1.0
+    d = math.copysign(1.0, s.task.goal)
+    assert s.friction_scale == 1.0
     t = 0.04  # the push has crept to a few newtons only
     push = abs(op.intended_push(s, t))
     assert push < P.surprise_ratio * P.breakaway_force
     s = op.planner_step(s, seed, t, 0.0, 0.05 * d, P)  # and yet it slips
-    assert s[op.S_MODE] == op.MODE_SLIP
-    assert s[op.S_FRICTION_SCALE] == pytest.approx(push / P.breakaway_force)
-    assert s[op.S_PUSH_TO] == pytest.approx(s[op.S_PUSH_TARGET] * s[op.S_FRICTION_SCALE])
-    s = op.planner_step(s, seed, s[op.S_MODE_END], 0.001 * d, 0.1 * d, P)
-    missing = (1.0 - s[op.S_FRICTION_SCALE]) * s[op.S_FRICTION_ESTIMATE]
-    assert s[op.S_MODE] == op.MODE_SUSTAIN
-    assert s[op.S_PUSH_TO] == pytest.approx(s[op.S_SUSTAIN_FORCE] - missing)
+    assert s.mode == op.MODE_SLIP
+    assert s.friction_scale == pytest.approx(push / P.breakaway_force)
+    assert s.push.level == pytest.approx(s.task.push_target * s.friction_scale)
+    s = op.planner_step(s, seed, s.mode_end, 0.001 * d, 0.1 * d, P)
+    missing = (1.0 - s.friction_scale) * s.friction_estimate
+    assert s.mode == op.MODE_SUSTAIN
+    assert s.push.level == pytest.approx(s.task.sustain_force - missing)
 
 
 def test_a_normal_slip_surprises_nobody():
     seed = transport_seed()
     s = op.initial_state(seed, 0.0, 0.0, P)
-    s = op.planner_step(s, seed, 1.0, 0.0, 0.05 * math.copysign(1.0, s[op.S_GOAL]), P)
-    assert s[op.S_MODE] == op.MODE_SLIP and s[op.S_FRICTION_SCALE] == 1.0
-    assert s[op.S_PUSH_TO] == s[op.S_PUSH_TARGET]
+    s = op.planner_step(s, seed, 1.0, 0.0, 0.05 * math.copysign(1.0, s.task.goal), P)
+    assert s.mode == op.MODE_SLIP and s.friction_scale == 1.0
+    assert s.push.level == s.task.push_target
 
 
 def test_felt_friction_is_mean_push_less_mass_times_acceleration():
-    s = [0.0] * op.STATE_SIZE
-    s[op.S_MASS_ESTIMATE] = 3.0
-    s[op.S_FELT_T0], s[op.S_FELT_V0], s[op.S_FELT_PUSH_SUM], s[op.S_FELT_SAMPLES] = (
-        1.0, 0.2, 40.0, 5.0)
+    s = dataclasses.replace(op.initial_state(0, 0.0, 0.0, P), mass_estimate=3.0,
+                            felt=op.FeltWindow(t0=1.0, v0=0.2, push_sum=40.0, samples=5.0))
     # mean push 8 N, acceleration (0.3 - 0.2) / 0.1 = 1 m/s²: 8 - 3 = 5 N
     assert op.felt_friction(s, 1.1, 0.3, 1.0) == pytest.approx(5.0)
     assert op.felt_friction(s, 1.1, -0.3, -1.0) == pytest.approx(8.0 - 3.0 * (0.5 / 0.1))
@@ -52,15 +51,15 @@ def test_felt_friction_is_mean_push_less_mass_times_acceleration():
 def test_sliding_with_little_friction_rescales_and_back():
     seed = transport_seed()
     s = op.initial_state(seed, 0.0, 0.0, P)
-    d = math.copysign(1.0, s[op.S_GOAL])
+    d = math.copysign(1.0, s.task.goal)
     s = op.planner_step(s, seed, 1.0, 0.0, 0.05 * d, P)  # a normal slip
-    t, v = s[op.S_MODE_END], 0.1
+    t, v = s.mode_end, 0.1
     s = op.planner_step(s, seed, t, 0.001 * d, v * d, P)  # sustain: the window starts
-    push = s[op.S_SUSTAIN_FORCE]
+    push = s.task.sustain_force
     for _ in range(40):  # it accelerates as if friction were ~1 N: slippery
         t += 0.005
         v += 0.005 * (push - 1.0) / 3.0
         s = op.planner_step(s, seed, t, 0.01 * d, v * d, P)
-        if s[op.S_FRICTION_SCALE] != 1.0:
+        if s.friction_scale != 1.0:
             break
-    assert s[op.S_FRICTION_SCALE] < P.surprise_ratio
+    assert s.friction_scale < P.surprise_ratio

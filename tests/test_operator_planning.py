@@ -1,5 +1,7 @@
 """Task sampling, references, pushes, the impedance law and the planner (pure core)."""
 
+import copy
+import dataclasses
 import math
 from pathlib import Path
 
@@ -69,9 +71,7 @@ def test_the_law_equals_the_recorded_pre_issue_16_law():
 
 def state_with(x_r=0.1, u=0.2, v_r=0.3, a_r=-0.5, t0=1.0):
     s = op.initial_state(0, 0.0, 0.0, P)
-    s[op.S_REF_T0], s[op.S_REF_X], s[op.S_REF_U], s[op.S_REF_V], s[op.S_REF_A] = (
-        t0, x_r, u, v_r, a_r)
-    return s
+    return dataclasses.replace(s, reference=op.Reference(t0, x_r, u, v_r, a_r))
 
 
 def test_hand_force_is_the_law_on_the_reference_and_push():
@@ -80,8 +80,8 @@ def test_hand_force_is_the_law_on_the_reference_and_push():
     x_r, v_r, a_r = op.reference(s, t)
     assert x_r == pytest.approx(0.1 + 0.2 * 0.004 - 0.25 * 0.004 ** 2)
     assert v_r == pytest.approx(0.3 - 0.5 * 0.004) and a_r == -0.5
-    expected = op.impedance_force(P.stiffness, P.damping, s[op.S_MASS_ESTIMATE],
-                                  s[op.S_FRICTION_ESTIMATE], P.friction_smoothing_velocity,
+    expected = op.impedance_force(P.stiffness, P.damping, s.mass_estimate,
+                                  s.friction_estimate, P.friction_smoothing_velocity,
                                   x_r, v_r, a_r, op.push_force(s, t, P), x, v)
     assert op.hand_force(s, t, x, v, P) == expected
     # The split the diagram uses: drive + K x_a − K x − B v, to rounding.
@@ -89,14 +89,14 @@ def test_hand_force_is_the_law_on_the_reference_and_push():
     assert split == pytest.approx(expected, abs=1e-12)
     # Held at rest where the object is: no force.
     s = op.initial_state(0, 0.2, 0.0, P)
-    s[op.S_PUSH_DIRECTION] = 0.0
+    s = dataclasses.replace(s, push=dataclasses.replace(s.push, direction=0.0))
     assert op.hand_force(s, 5.0, 0.2, 0.0, P) == 0.0
 
 
 def test_push_segments_approach_their_level():
     s = op.initial_state(0, 0.0, 0.0, P)
-    s[op.S_PUSH_DIRECTION], s[op.S_PUSH_T0] = -1.0, 1.0
-    s[op.S_PUSH_FROM], s[op.S_PUSH_TO], s[op.S_PUSH_TAU] = 2.0, 15.0, 0.2
+    s = dataclasses.replace(s, push=op.Push(direction=-1.0, t0=1.0, initial=2.0, level=15.0,
+                                            tau=0.2))
     assert op.intended_push(s, 1.0) == pytest.approx(-2.0)
     assert op.intended_push(s, 1.2) == pytest.approx(-(15.0 - 13.0 / math.e))
     assert op.intended_push(s, 100.0) == pytest.approx(-15.0)
@@ -104,6 +104,15 @@ def test_push_segments_approach_their_level():
     ratio = [op.push_force(s, t, P) / op.intended_push(s, t) for t in np.linspace(1, 3, 200)]
     assert 1 - 1.5 * P.force_fluctuation < min(ratio) < 1 < max(ratio) < 1 + 1.5 * (
         P.force_fluctuation)
+
+
+def step(s, *args):
+    """``planner_step``, checking that it leaves its input (and the parts the new state
+    shares with it) as they were: each handler returns a new state."""
+    before = copy.deepcopy(s)
+    new = op.planner_step(s, *args)
+    assert s == before
+    return new
 
 
 def first_task(phase):
@@ -116,79 +125,85 @@ def first_task(phase):
 def test_transport_pushes_slips_sustains_glides_and_dwells():
     seed = first_task(op.TRANSPORT)
     s = op.initial_state(seed, 0.0, 0.0, P)
-    goal, d = s[op.S_GOAL], math.copysign(1.0, s[op.S_GOAL])
-    assert s[op.S_MODE] == op.MODE_PUSH and s[op.S_PHASE] == op.TRANSPORT
-    assert s[op.S_PUSH_TO] == s[op.S_PUSH_TARGET] > 0.5 * 3.0 * 9.81
-    assert op.planner_step(s, seed, 0.2, 0.0, 0.0, P) == s  # still stuck
-    s = op.planner_step(s, seed, 0.5, 0.0, 0.05 * d, P)  # it slips
-    assert s[op.S_MODE] == op.MODE_SLIP
-    t = s[op.S_MODE_END]
-    s = op.planner_step(s, seed, t, 0.01 * d, 0.15 * d, P)
-    assert s[op.S_MODE] == op.MODE_SUSTAIN and s[op.S_PUSH_TO] == s[op.S_SUSTAIN_FORCE]
+    goal, d = s.task.goal, math.copysign(1.0, s.task.goal)
+    assert s.mode == op.MODE_PUSH and s.task.phase == op.TRANSPORT
+    assert s.push.level == s.task.push_target > 0.5 * 3.0 * 9.81
+    assert step(s, seed, 0.2, 0.0, 0.0, P) == s  # still stuck
+    s = step(s, seed, 0.5, 0.0, 0.05 * d, P)  # it slips
+    assert s.mode == op.MODE_SLIP
+    t = s.mode_end
+    s = step(s, seed, t, 0.01 * d, 0.15 * d, P)
+    assert s.mode == op.MODE_SUSTAIN and s.push.level == s.task.sustain_force
     # Riding: the feed-forward of the expected motion cancels; the force is the push.
     f = op.hand_force(s, t, 0.01 * d, 0.15 * d, P)
-    assert f == pytest.approx(op.push_force(s, t, P) - s[op.S_PUSH_OFFSET], abs=1e-9)
-    s = op.planner_step(s, seed, t + 0.1, goal - 0.01 * d, 0.3 * d, P)  # glide now
-    assert s[op.S_MODE] == op.MODE_GLIDE
+    assert f == pytest.approx(op.push_force(s, t, P) - s.reference.push_offset, abs=1e-9)
+    s = step(s, seed, t + 0.1, goal - 0.01 * d, 0.3 * d, P)  # glide now
+    assert s.mode == op.MODE_GLIDE
     lo, hi = op.GLIDE_PUSH_RANGE  # a light push: it decelerates, and the hand stays on
-    assert lo * s[op.S_FRICTION_ESTIMATE] <= s[op.S_PUSH_TO] <= hi * s[op.S_FRICTION_ESTIMATE]
-    s = op.planner_step(s, seed, t + 0.5, goal, 0.0, P)  # stopped
-    assert s[op.S_MODE] == op.MODE_DWELL and s[op.S_PUSH_TO] == 0.0
-    s = op.planner_step(s, seed, s[op.S_MODE_END], goal, 0.0, P)
-    assert s[op.S_TASK] == 1 and s[op.S_MODE] == op.MODE_PUSH
+    assert lo * s.friction_estimate <= s.push.level <= hi * s.friction_estimate
+    s = step(s, seed, t + 0.5, goal, 0.0, P)  # stopped
+    assert s.mode == op.MODE_DWELL and s.push.level == 0.0
+    s = step(s, seed, s.mode_end, goal, 0.0, P)
+    assert s.task.index == 1 and s.mode == op.MODE_PUSH
     nxt = op.sample_task(seed, 1, goal, P)
-    assert (s[op.S_PHASE], s[op.S_GOAL], s[op.S_TASK_START]) == (nxt["phase"], nxt["goal"],
+    assert (s.task.phase, s.task.goal, s.task.start_position) == (nxt["phase"], nxt["goal"],
                                                                   goal)
 
 
 def test_positioning_nudges_then_pushes_until_it_slips():
     seed = first_task(op.POSITIONING)
     s = op.initial_state(seed, 0.0, 0.0, P)
-    goal = s[op.S_GOAL]
+    goal = s.task.goal
     # A nudge first: below the breakaway, held, let go.
-    assert s[op.S_MODE] == op.MODE_PUSH and s[op.S_PUSH_TO] == s[op.S_NUDGE_FORCE] < 14.7
-    s = op.planner_step(s, seed, s[op.S_MODE_END], 0.0, 0.0, P)
-    assert s[op.S_MODE] == op.MODE_PAUSE and s[op.S_PUSH_TO] == 0.0
-    s = op.planner_step(s, seed, s[op.S_MODE_END], 0.0, 0.0, P)
-    assert s[op.S_MODE] == op.MODE_PUSH and s[op.S_PUSH_COUNT] == 2
-    assert s[op.S_PUSH_TO] == s[op.S_PUSH_TARGET] and s[op.S_MODE_END] == math.inf
-    assert s[op.S_PUSH_DIRECTION] == math.copysign(1.0, goal)
-    s = op.planner_step(s, seed, 3.0, 0.0, 0.05 * s[op.S_PUSH_DIRECTION], P)  # it slips
-    assert s[op.S_MODE] == op.MODE_SLIP
+    assert s.mode == op.MODE_PUSH and s.push.level == s.task.nudge_force < 14.7
+    s = step(s, seed, s.mode_end, 0.0, 0.0, P)
+    assert s.mode == op.MODE_PAUSE and s.push.level == 0.0
+    s = step(s, seed, s.mode_end, 0.0, 0.0, P)
+    assert s.mode == op.MODE_PUSH and s.push_count == 2
+    assert s.push.level == s.task.push_target and s.mode_end == math.inf
+    assert s.push.direction == math.copysign(1.0, goal)
+    s = step(s, seed, 3.0, 0.0, 0.05 * s.push.direction, P)  # it slips
+    assert s.mode == op.MODE_SLIP
     # A bigger error is pushed for longer, never shorter than the reflex delay.
-    assert s[op.S_MODE_END] == pytest.approx(
-        3.0 + max(s[op.S_REFLEX_DELAY], s[op.S_HOLD_GAIN] * abs(goal)))
-    s = op.planner_step(s, seed, s[op.S_MODE_END], goal / 2, 0.1, P)
-    assert s[op.S_MODE] == op.MODE_RELEASE and s[op.S_PUSH_TO] == 0.0
-    assert s[op.S_REF_V] == 0.0  # the hand brakes
-    s = op.planner_step(s, seed, 4.0, goal, 0.0, P)  # stopped
-    assert s[op.S_MODE] == op.MODE_PAUSE
-    s = op.planner_step(s, seed, s[op.S_MODE_END], goal, 0.0, P)  # within tolerance: done
-    assert s[op.S_MODE] == op.MODE_DWELL
+    assert s.mode_end == pytest.approx(
+        3.0 + max(s.task.reflex_delay, s.task.hold_gain * abs(goal)))
+    s = step(s, seed, s.mode_end, goal / 2, 0.1, P)
+    assert s.mode == op.MODE_RELEASE and s.push.level == 0.0
+    assert s.reference.v == 0.0  # the hand brakes
+    s = step(s, seed, s.mode_end + 0.005, goal / 2, 0.05, P)  # still sliding: braking on
+    assert s.mode == op.MODE_RELEASE and s.reference.u == 0.05 and s.reference.v == 0.0
+    s = step(s, seed, 4.0, goal, 0.0, P)  # stopped
+    assert s.mode == op.MODE_PAUSE
+    s = step(s, seed, s.mode_end, goal, 0.0, P)  # within tolerance: done
+    assert s.mode == op.MODE_DWELL
 
 
 def test_positioning_gives_up_after_max_pushes():
     seed = first_task(op.POSITIONING)
     s = op.initial_state(seed, 0.0, 0.0, P)
-    s[op.S_MODE], s[op.S_MODE_END], s[op.S_PUSH_COUNT] = op.MODE_PAUSE, 1.0, P.max_pushes
-    s = op.planner_step(s, seed, 1.0, 0.0, 0.0, P)
-    assert s[op.S_MODE] == op.MODE_DWELL
+    s = dataclasses.replace(s, mode=op.MODE_PAUSE, mode_end=1.0, push_count=P.max_pushes)
+    s = step(s, seed, 1.0, 0.0, 0.0, P)
+    assert s.mode == op.MODE_DWELL
 
 
 def test_mode_changes_do_not_step_the_force():
     """Settling and starting to ride keep the hand force continuous."""
     seed = first_task(op.TRANSPORT)
     s = op.initial_state(seed, 0.0, 0.0, P)
-    s[op.S_MODE], s[op.S_MODE_END] = op.MODE_SLIP, 0.3
+    s = dataclasses.replace(s, mode=op.MODE_SLIP, mode_end=0.3)
     x, v = 0.004, 0.12
     before = op.hand_force(s, 0.3, x, v, P)
-    after = op.planner_step(s, seed, 0.3, x, v, P)
-    assert after[op.S_MODE] == op.MODE_SUSTAIN
+    after = step(s, seed, 0.3, x, v, P)
+    assert after.mode == op.MODE_SUSTAIN
     assert op.hand_force(after, 0.3, x, v, P) == pytest.approx(before, abs=1e-9)
     before = op.hand_force(after, 0.8, 0.2, 0.0, P)
-    done = op.planner_step(after, seed, 0.8, 0.2, 0.0, P)  # stopped: relax from here
-    assert done[op.S_MODE] == op.MODE_DWELL
+    done = step(after, seed, 0.8, 0.2, 0.0, P)  # stopped: relax from here
+    assert done.mode == op.MODE_DWELL
     assert op.hand_force(done, 0.8, 0.2, 0.0, P) == pytest.approx(before, abs=1e-9)
+
+
+def test_every_mode_has_a_handler():
+    assert sorted(op._HANDLERS) == list(range(len(op.MODE_NAMES)))
 
 
 def test_bad_parameters():
@@ -202,7 +217,6 @@ def test_bad_parameters():
         op.OperatorParameters(stiffness=-1.0)
     with pytest.raises(ValueError, match="index"):
         op.sample_task(0, -1, 0.0, P)
-    s = op.initial_state(0, 0.0, 0.0, P)
-    s[op.S_MODE] = 99
+    s = dataclasses.replace(op.initial_state(0, 0.0, 0.0, P), mode=99)
     with pytest.raises(ValueError, match="unknown mode"):
         op.planner_step(s, 0, 0.0, 0.0, 0.0, P)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 from test_item_hmm_bank import gaussian_bank, scene
+from test_item_hmm_classifier import outputs, step
 from test_phase_hmm_bank import categorical_bank
 
 from intentsim.systems.shared import hmm_bank as hb
@@ -11,20 +12,6 @@ from intentsim.systems.shared.hmm_forward import softmax_log_likelihoods
 from intentsim.systems.teleop import phase_hmm_bank as pb
 from intentsim.systems.teleop.phase_hmm_bank import PhaseHmmBank
 from intentsim.systems.teleop.phase_hmm_classifier import PhaseHmmClassifier
-
-
-def outputs(system, context):
-    return {
-        system.get_output_port(i).get_name(): system.get_output_port(i).Eval(context).copy()
-        for i in range(system.num_output_ports())
-    }
-
-
-def step(system, context):
-    """One forced update (the same handler as the periodic one)."""
-    state = system.AllocateDiscreteVariables()
-    system.CalcForcedDiscreteVariableUpdate(context, state)
-    context.SetDiscreteState(state)
 
 
 def feed(system, context, symbols, start_count=0):
@@ -151,5 +138,11 @@ def test_constructor_errors():
         PhaseHmmClassifier(categorical_bank(), min_symbols=0)
     with pytest.raises(ValueError, match="period"):
         PhaseHmmClassifier(categorical_bank(), period=-1.0)
+    with pytest.raises(ValueError, match="period"):
+        PhaseHmmClassifier(categorical_bank(), period=float("nan"))
+    with pytest.raises(ValueError, match="offset"):
+        PhaseHmmClassifier(categorical_bank(), offset=-1e-4)
+    with pytest.raises(ValueError, match="min_symbols"):
+        PhaseHmmClassifier(categorical_bank(), min_symbols=2.0)
     with pytest.raises(TypeError, match="scene"):  # an item classifier's argument
         PhaseHmmClassifier(categorical_bank(), scene=scene(3), undecided_steps=25)

@@ -32,7 +32,8 @@ def test_replay_equals_the_diagram_sample_for_sample(windows, min_symbols):
     scenario, run = _run(windows, min_symbols)
     assert run.symbols.size > 20  # enough symbols to exercise every window
     bank = teleop_replay.scenario_bank(scenario)
-    replay = teleop_replay.replayed_run(run, bank, windows, min_symbols or min(windows))
+    # min_symbols as the scenario has it (0: the shortest window), as the diagram reads it.
+    replay = teleop_replay.replayed_run(run, bank, windows, min_symbols)
     np.testing.assert_array_equal(replay["predicted_phase"], run["predicted_phase"])
 
 
@@ -58,6 +59,13 @@ def test_decisions_wait_for_min_symbols(recorded):
     run, bank = recorded
     phases = teleop_replay.decisions(bank, run.symbols[:5], (2, 3, 4), 3)
     assert list(phases[:2]) == [-1, -1] and set(phases[2:]) <= {0, 1}
+    # 0, as in a scenario: the shortest window (2 symbols), as the diagram's classifier.
+    phases = teleop_replay.decisions(bank, run.symbols[:5], (2, 3, 4), 0)
+    assert phases[0] == -1 and set(phases[1:]) <= {0, 1}
+    np.testing.assert_array_equal(phases,
+                                  teleop_replay.decisions(bank, run.symbols[:5], (2, 3, 4), 2))
+    with pytest.raises(ValueError, match="min_symbols"):
+        teleop_replay.decisions(bank, run.symbols[:5], (2, 3, 4), -1)
 
 
 def test_candidates_by_hand():

@@ -73,3 +73,11 @@ def test_motion_only():
     assert motion.channel_indices() == (0, 1, 2)
     assert motion.bands().num_symbols == 64
     assert ts.default_model_name(motion) == ts.DEFAULT_MOTION_ONLY_MODEL
+
+
+def test_min_symbols_zero_is_the_shortest_window():
+    assert ts.decision_min_symbols([3, 5, 7], 0) == 3
+    assert ts.decision_min_symbols((2, 3, 4), 1) == 1
+    assert ts.decision_min_symbols((2, 3, 4), 6) == 6
+    with pytest.raises(ValueError, match="min_symbols"):
+        ts.decision_min_symbols((2, 3, 4), -1)

@@ -102,7 +102,8 @@ def load_phase_classifier(config: ts.HmmBank, symbolizer: HapticSymbolizer,
                          f"but the scenario's symbolizer makes them from "
                          f"{list(symbolizer_config.signals)}")
     return PhaseHmmClassifier(bank, period=config.period, windows=tuple(config.windows),
-                              min_symbols=config.min_symbols or None)
+                              min_symbols=ts.decision_min_symbols(config.windows,
+                                                                  config.min_symbols))
 
 
 @dataclasses.dataclass

@@ -25,18 +25,21 @@ DECISION_DELAY_TICKS = 2
 
 
 def decisions(bank: PhaseHmmBank, symbols, windows, min_symbols: int) -> np.ndarray:
-    """The classifier's ``predicted_phase`` after each symbol of ``symbols``."""
+    """The classifier's ``predicted_phase`` after each symbol of ``symbols``, under
+    ``windows`` and ``min_symbols`` as a scenario's ``!HmmBank`` has them (0: the
+    shortest window, :func:`~intentsim.diagrams.teleop.scenario.decision_min_symbols`)."""
+    first = ts.decision_min_symbols(windows, min_symbols)
     state = initial_phase_state(max(windows))
     out = np.empty(len(symbols), dtype=int)
     for k, symbol in enumerate(symbols):
         state, _ = teleop_step(bank, state, int(symbol), windows)
-        out[k] = int(np.argmax(state.log_likelihoods)) if state.count >= min_symbols else -1
+        out[k] = int(np.argmax(state.log_likelihoods)) if state.count >= first else -1
     return out
 
 
 def replayed_run(run: TeleopRun, bank: PhaseHmmBank, windows, min_symbols: int) -> TeleopRun:
     """``run`` (logged at the haptic rate) with the ``predicted_phase`` the classifier
-    would have logged under ``windows`` and ``min_symbols``."""
+    would have logged under ``windows`` and ``min_symbols`` (as in :func:`decisions`)."""
     period = run.scenario.interface.period
     phases = decisions(bank, run.symbols, windows, min_symbols)
     effective = run.symbol_times + DECISION_DELAY_TICKS * period

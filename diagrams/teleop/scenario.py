@@ -110,17 +110,19 @@ class HmmBank:
     for the model shipped for the symbolizer's signals. ``period`` is how often
     the classifier polls for new symbols; ``windows`` are the window lengths
     of section III.C's decision; ``min_symbols`` symbols must arrive before the
-    first decision (0: the shortest window).
+    first decision (0: the shortest window, ``min(windows)``; the diagram and the
+    replay both read it through :func:`decision_min_symbols`).
 
     Default windows (2, 3, 4), chosen on the training seeds 1000–1002 (never
-    the evaluation seeds) by ``examples/teleop_window_selection.py``: the
-    paper's (8, 10, 12) were as long as its phases (8–12 symbols), and the
-    simulated phases are as long (medians 8 and 12), so those windows span a
-    whole phase and wait for it to end (training recognition 0.782, mean
-    latency 1.34 s, against 0.869 and 0.48 s). The best candidate there
-    decides from the first symbol (0.870); deciding after the shortest window
-    (2 symbols) scores within the selection's tolerance and keeps this
-    schema's convention. ``windows: [8, 10, 12]`` is the paper's setting.
+    the evaluation seeds) by ``examples/teleop_window_selection.py``, by
+    time-weighted recognition rate, ties to the lower detection latency
+    (:mod:`~intentsim.diagrams.teleop.window_selection`): the paper's (8, 10, 12)
+    were as long as its phases (8–12 symbols), so on phases as long as the
+    paper's they span a whole phase and wait for it to end. ``min_symbols`` stays
+    0 (after the shortest window) where the selection's best candidate would
+    decide from the first symbol: within its tie tolerance, and this schema's
+    convention. The scores behind both choices are what that command prints
+    (``docs/teleop_tuning.md``). ``windows: [8, 10, 12]`` is the paper's setting.
     """
 
     model: str = ""
@@ -154,10 +156,12 @@ class PhaseAssistance:
     baseline a recogniser must beat. Transport's levels, because transport is where
     the help is meant (Stefanov et al.'s friction compensation to haul the object);
     with the default gains the two phases' levels are the same anyway.
-    Default levels are what ``intentsim evaluate assistance``'s gain search chose on its
-    gain seeds: friction compensation 0.75 in both phases, no added damping (damping
-    made positioning slower there), so the decision matters by being made (none while
-    undecided), and ``source: always`` does as well as the oracle with them; see
+    Default levels are what ``intentsim evaluate assistance``'s gain search
+    (:func:`~intentsim.diagrams.teleop.assistance_evaluation.select_gains`) chose on its
+    gain seeds, never the evaluation's: friction compensation 0.75 in both phases, no
+    added damping, so the phases differ only in whether a decision has been made (none
+    while undecided). How the conditions compare with them is that command's output
+    (the README's table, next to the command); how the grid came to be is in
     :mod:`intentsim.diagrams.teleop.assistance_evaluation`.
     """
 
@@ -250,6 +254,16 @@ def load_teleop_scenario(path: str | Path | None = None,
     except (ValueError, TypeError) as e:
         raise ScenarioError(f"{source}: {e}") from None
     return scenario
+
+
+def decision_min_symbols(windows, min_symbols: int) -> int:
+    """The symbols a ``!HmmBank`` classifier waits for before its first decision:
+    ``min_symbols``, or for 0 the shortest of ``windows`` (:class:`HmmBank`). The diagram
+    builds its classifier with this and the replay decides with it, so both read a
+    scenario's ``min_symbols`` alike."""
+    if min_symbols < 0:
+        raise ValueError(f"min_symbols must be >= 0, got {min_symbols}")
+    return int(min_symbols) or min(int(w) for w in windows)
 
 
 def default_model_name(symbolizer: Symbolizer) -> str:

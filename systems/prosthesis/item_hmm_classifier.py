@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
@@ -14,6 +12,11 @@ from intentsim.systems.prosthesis.item_hmm_bank import (
     prosthesis_step,
 )
 from intentsim.systems.shared.hmm_forward import softmax_log_likelihoods
+from intentsim.systems.shared.system_contexts import (
+    check_integer,
+    check_timing,
+    declare_periodic_update,
+)
 
 #: Default update period: the 30 Hz tracker clock.
 DEFAULT_PERIOD = 1.0 / 30.0
@@ -70,23 +73,16 @@ class ItemHmmClassifier(LeafSystem):
             scene: the scene whose items the features are relative to (default:
                 the item positions stored in the bank); its item count must match.
             period: update period in seconds (default 1/30 s).
-            offset: time of the first update (s).
+            offset: time of the first update (s), in [0, period).
             undecided_steps: sampling steps before the first decision (0).
         """
         super().__init__()
         if not isinstance(bank, ItemHmmBank):
             raise TypeError(f"bank must be an ItemHmmBank, got {type(bank).__name__}")
-        if not (math.isfinite(period) and period > 0):
-            raise ValueError(f"period must be a positive number of seconds, got {period!r}")
-        if not (math.isfinite(offset) and offset >= 0):
-            raise ValueError(f"offset must be a non-negative number of seconds, got {offset!r}")
-        if isinstance(undecided_steps, bool) or not isinstance(
-                undecided_steps, (int, np.integer)) or undecided_steps < 0:
-            raise ValueError(f"undecided_steps must be an integer >= 0, got {undecided_steps!r}")
+        self._period, offset = check_timing(period, offset)
+        self._undecided_steps = check_integer(undecided_steps, "undecided_steps", 0)
         self._bank = bank
-        self._period = float(period)
         self._items = bank.items_for(scene)
-        self._undecided_steps = int(undecided_steps)
         k = bank.n_classes
         state = initial_online_state(bank)
         self._measurement = self.DeclareVectorInputPort("measurement", 3)
@@ -110,9 +106,7 @@ class ItemHmmClassifier(LeafSystem):
             prerequisites_of_calc={self.nothing_ticket()},
         )
         self.DeclareStateOutputPort("log_likelihoods", self._ll_index)
-        self.DeclarePeriodicDiscreteUpdateEvent(self._period, float(offset), self._update)
-        # The same handler on demand (CalcForcedDiscreteVariableUpdate), for stepping by hand.
-        self.DeclareForcedDiscreteUpdateEvent(self._update)
+        declare_periodic_update(self, self._period, offset, self._update)
 
     # ------------------------------------------------------------ accessors
 

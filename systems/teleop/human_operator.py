@@ -8,7 +8,10 @@ primitives, so the 1 kHz loop calls no Python for the hand.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import operator
+import typing
 
 import numpy as np
 from pydrake.systems.framework import (
@@ -77,6 +80,81 @@ def initial_hold(value: float, samples: int) -> list[float]:
     return [float(value)] * int(samples)
 
 
+class _Codec:
+    """Packs a dataclass of numbers and nested such dataclasses into a flat list of
+    numbers, in field order, and back (``int`` fields exactly). The planner runs it
+    twice per update, so it reads each dataclass's fields in one ``attrgetter`` call."""
+
+    def __init__(self, cls):
+        hints = typing.get_type_hints(cls)
+        names = [f.name for f in dataclasses.fields(cls)]
+        self._cls = cls
+        self._get = operator.attrgetter(*names)
+        # Per field: a nested codec, or None for a number.
+        self._nested = [_Codec(hints[n]) if dataclasses.is_dataclass(hints[n]) else None
+                        for n in names]
+        self._ints = [i for i, n in enumerate(names) if hints[n] is int]
+        self._flat = not any(self._nested)
+        self.size = sum(1 if c is None else c.size for c in self._nested)
+
+    def pack(self, obj, out: list) -> None:
+        values = self._get(obj)
+        if self._ints:
+            values = list(values)
+            for i in self._ints:
+                values[i] = float(values[i])
+        if self._flat:
+            out.extend(values)
+            return
+        for value, nested in zip(values, self._nested, strict=True):
+            if nested is None:
+                out.append(value)
+            else:
+                nested.pack(value, out)
+
+    def unpack(self, values: list, start: int):
+        """The object packed at ``values[start:]``, and the index after it."""
+        if self._flat:
+            args = values[start:start + self.size]
+            start += self.size
+        else:
+            args = []
+            for nested in self._nested:
+                if nested is None:
+                    args.append(values[start])
+                    start += 1
+                else:
+                    value, start = nested.unpack(values, start)
+                    args.append(value)
+        for i in self._ints:
+            args[i] = int(args[i])
+        return self._cls(*args), start
+
+
+# The planner state is a dataclass in the core and a float vector in the context.
+_PLANNER_CODEC = _Codec(op.PlannerState)
+#: Length of a packed :class:`~operator_planning.PlannerState`.
+PLANNER_STATE_SIZE = _PLANNER_CODEC.size
+
+
+def pack_planner_state(state: op.PlannerState) -> list[float]:
+    """``state`` as the numbers the planner keeps in its discrete state (every field,
+    nested ones flattened, in field order)."""
+    values: list[float] = []
+    _PLANNER_CODEC.pack(state, values)
+    return values
+
+
+def unpack_planner_state(values) -> op.PlannerState:
+    """The :class:`~operator_planning.PlannerState` that :func:`pack_planner_state` packed
+    into ``values``."""
+    values = list(values)
+    if len(values) != PLANNER_STATE_SIZE:
+        raise ValueError(f"a packed planner state has {PLANNER_STATE_SIZE} values, got "
+                         f"{len(values)}")
+    return _PLANNER_CODEC.unpack(values, 0)[0]
+
+
 class OperatorPlanner(LeafSystem):
     """The person's task planner (:mod:`operator_planning`): every ``planner_period`` it
     advances the task state machine from what the hand feels and announces the hand's
@@ -123,12 +201,15 @@ class OperatorPlanner(LeafSystem):
         self._device_state = self.DeclareVectorInputPort("device_state", 2)
         default = op.initial_state(int(seed), 0.0, 0.0, self._params)
         hold = initial_hold(op.hand_drive(default, 0.0, self._params), self._samples)
-        # What an update reads, in one group: the planner vector, the hold it announced
-        # last, whether the next hold is the first (1.0) after initialization, the seed.
-        self._planner = int(self.DeclareDiscreteState(default + hold + [1.0, float(seed)]))
-        self._phase = int(self.DeclareDiscreteState([default[op.S_PHASE]]))
-        self._task = int(self.DeclareDiscreteState([default[op.S_TASK_START], default[op.S_GOAL]]))
-        self._task_index = int(self.DeclareDiscreteState([default[op.S_TASK]]))
+        # What an update reads, in one group: the packed planner state, the hold it
+        # announced last, whether the next hold is the first (1.0) after initialization,
+        # the seed.
+        self._planner = int(self.DeclareDiscreteState(
+            pack_planner_state(default) + hold + [1.0, float(seed)]))
+        task = default.task
+        self._phase = int(self.DeclareDiscreteState([float(task.phase)]))
+        self._task = int(self.DeclareDiscreteState([task.start_position, task.goal]))
+        self._task_index = int(self.DeclareDiscreteState([float(task.index)]))
         self._drive = int(self.DeclareDiscreteState(
             hold + [op.anchor_force(default, self._params)]))
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
@@ -156,31 +237,36 @@ class OperatorPlanner(LeafSystem):
         """The seed of this run's operator and tasks, held in ``context`` (with the
         state: the initialization event samples the run from it)."""
         context.get_mutable_discrete_state(self._planner).SetAtIndex(
-            op.STATE_SIZE + self._samples + 1, float(int(seed)))
+            PLANNER_STATE_SIZE + self._samples + 1, float(int(seed)))
 
-    def planner_state(self, context) -> list[float]:
-        """The planner vector (fields ``operator_planning.S_*``)."""
-        return context.get_discrete_state(self._planner).value().tolist()[:op.STATE_SIZE]
+    def planner_state(self, context) -> op.PlannerState:
+        """The planner's state in ``context``."""
+        return unpack_planner_state(
+            context.get_discrete_state(self._planner).value()[:PLANNER_STATE_SIZE].tolist())
 
-    def set_planner_state(self, context, state, t: float | None = None) -> None:
-        """Set the planner vector and announce the hand's drive from it as at an
+    def set_planner_state(self, context, state: op.PlannerState,
+                          t: float | None = None) -> None:
+        """Set the planner's state and announce the hand's drive from it as at an
         initialization at ``t`` (default: the context's time): the next tick's force is
         the law on ``state`` (for tests and replays)."""
         t = context.get_time() if t is None else t
         hold = initial_hold(op.hand_drive(state, t, self._params), self._samples)
-        self._write(context.get_mutable_discrete_state(), list(state), hold, True,
+        self._write(context.get_mutable_discrete_state(), state, hold, True,
                     float(self._seed_of(context)))
 
     def _seed_of(self, context) -> int:
         return int(context.get_discrete_state(self._planner).GetAtIndex(
-            op.STATE_SIZE + self._samples + 1))
+            PLANNER_STATE_SIZE + self._samples + 1))
 
-    def _write(self, discrete_state, state, hold, first: bool, seed: float, old=None) -> None:
-        if old is None or state[op.S_TASK] != old[op.S_TASK]:
-            discrete_state.set_value(self._phase, [state[op.S_PHASE]])
-            discrete_state.set_value(self._task, [state[op.S_TASK_START], state[op.S_GOAL]])
-            discrete_state.set_value(self._task_index, [state[op.S_TASK]])
-        discrete_state.get_mutable_value(self._planner)[:] = state + hold + [float(first), seed]
+    def _write(self, discrete_state, state: op.PlannerState, hold, first: bool, seed: float,
+               old: op.PlannerState | None = None) -> None:
+        task = state.task
+        if old is None or task.index != old.task.index:
+            discrete_state.set_value(self._phase, [float(task.phase)])
+            discrete_state.set_value(self._task, [task.start_position, task.goal])
+            discrete_state.set_value(self._task_index, [float(task.index)])
+        discrete_state.get_mutable_value(self._planner)[:] = (
+            pack_planner_state(state) + hold + [float(first), seed])
         discrete_state.get_mutable_value(self._drive)[:] = hold + [
             op.anchor_force(state, self._params)]
 
@@ -197,8 +283,8 @@ class OperatorPlanner(LeafSystem):
     def _update(self, context, discrete_state):
         # discrete_state arrives holding the current state (Drake's LeafSystem dispatch).
         full = discrete_state.value(self._planner).tolist()
-        n, size = self._samples, op.STATE_SIZE
-        old, previous = full[:size], full[size:size + n]
+        n, size = self._samples, PLANNER_STATE_SIZE
+        old, previous = unpack_planner_state(full[:size]), full[size:size + n]
         first, seed = full[size + n] != 0.0, full[size + n + 1]
         x, v = self._device_state.Eval(context).tolist()
         t = context.get_time()
@@ -211,8 +297,7 @@ class OperatorPlanner(LeafSystem):
         return _SUCCEEDED
 
     def _calc_reference(self, context, output):
-        state = context.get_discrete_state(self._planner).value().tolist()
-        output.SetAtIndex(0, op.reference(state, context.get_time())[0])
+        output.SetAtIndex(0, op.reference(self.planner_state(context), context.get_time())[0])
 
 
 class HumanOperator(Diagram):
@@ -290,7 +375,6 @@ class HumanOperator(Diagram):
         """The seed of this run's operator and tasks, held in ``context`` (this diagram's)."""
         self._planner.set_seed(self.GetMutableSubsystemContext(self._planner, context), seed)
 
-    def planner_state(self, context) -> list[float]:
-        """The planner vector (fields ``operator_planning.S_*``) in ``context`` (this
-        diagram's)."""
+    def planner_state(self, context) -> op.PlannerState:
+        """The planner's state in ``context`` (this diagram's)."""
         return self._planner.planner_state(self.GetSubsystemContext(self._planner, context))

@@ -30,14 +30,13 @@ Python evaluates the time-dependent rest (:func:`hand_drive`) every 5 ms (see
 ``HumanOperator``). Runs still differ in everything the person plans.
 
 **Why the behaviour changed (issue 16).** The old operator tracked a
-minimum-jerk reference with that stiff impedance: a transport was a fast
-(0.8 m/s median peak), actively braked movement, so force and acceleration
-each rose through their Table I classes and fell back *twice* (push, then
-brake: 7–8 class changes each), the velocity reached class 2–3, and a
-transport emitted 11–28 symbols (median 21), twice the paper's 8–10;
-positioning pushes rang the accelerometer and could repeat four times
-(40–49 symbols). The paper's Fig. 3 shows something else, and so does a
-person moving a 3 kg block on wood without seeing it:
+minimum-jerk reference with that stiff impedance: a transport was a fast,
+actively braked movement, so force and acceleration each rose through their
+Table I classes and fell back *twice* (push, then brake), and a transport
+emitted about twice the paper's 8–10 symbols; positioning pushes rang the
+accelerometer and repeated (what was measured on the old operator:
+``docs/teleop_tuning.md``). The paper's Fig. 3 shows something else, and so
+does a person moving a 3 kg block on wood without seeing it:
 
 * **Transport** ("one sustained push and glide", Fig. 3b): a push that
   creeps into the breakaway μs·m·g = 14.7 N (first-order toward 15.0–15.5 N,
@@ -55,7 +54,9 @@ person moving a 3 kg block on wood without seeing it:
   short instead of crawling on) and the hand does not let go before it stops
   (which would chatter the force class as the stop jolts the knob). Once it
   stops, the hand relaxes.
-  No braking pulse, so each signal rises and falls once: 8–10 symbols.
+  No braking pulse, so each signal rises and falls once, as the paper's 8–10
+  symbols per transport need (``intentsim evaluate teleop`` prints the
+  simulated counts; ``docs/teleop_tuning.md``).
 * **Positioning** ("repeated short pushes against static friction",
   Fig. 3a; Table II): the first push is a *nudge* to 8.5–13.5 N, below the
   breakaway, held 0.1–0.3 s and let go (the person feels for the object;
@@ -64,16 +65,17 @@ person moving a 3 kg block on wood without seeing it:
   (0.2–0.35 s time constant) and, once the object slips, is held for the
   reflex delay or, for a larger error, 3.5–6 ms per mm of error, then
   released (15–30 ms) while the hand, still on the knob, brakes with its
-  damping (reference velocity 0); the object slides 5–15 mm and sticks.
+  damping (reference velocity 0); the object slides on and sticks.
   Pushes repeat until the error is within tolerance or ``max_pushes`` (3)
-  pushes are spent: 10–12 symbols typically, at most ~22.
+  pushes are spent; the target is the paper's 10–12 symbols (the simulated
+  counts: as for transport).
 
 Every push and the hand's slow force fluctuation (3 % of the push, two
 components at 1.7 and 4.3 Hz: the force unsteadiness of isometric
 contractions; it makes a force that lingers near a threshold cross its band
 as Table II's does, 10.59 → 9.66 → 10.34 N) are in ``f_push``. Mode changes
 never step the force: a new push or relaxation starts from the hand's
-present force (:func:`_settle`), and riding keeps it (:func:`_ride`).
+present force (:func:`_settle`), and riding keeps it (:func:`_riding`).
 
 **References** are anchored quadratics, ``x_r = x_a + u_a τ + a_a τ²/2``,
 ``ẋ_r = v_a + a_a τ`` (``τ = t − t_a``). At rest the anchor is where the
@@ -90,21 +92,23 @@ learned the plain object, and the plan above is that learning. When the
 interface renders less friction (friction compensation), two things give it away:
 
 * the breakaway: the object slips while the push is far below the learned
-  breakaway ``breakaway_force`` (14.7 N). Unassisted, the slip is felt at a
-  push of 0.98-1.04 times it (the hand force must reach 14.7 N; the push's
-  fluctuation is at most ±4 %, the held impedance ~0: measured over 265 slips
-  of 12 one-minute runs);
+  breakaway ``breakaway_force`` (14.7 N). Unassisted, the slip comes as the
+  hand force reaches 14.7 N (the push's fluctuation is at most ±4 %, the held
+  impedance ~0);
 * the glide: while a transport slides, the hand compares, every
   ``felt_friction_window`` (0.1 s), its mean intended push (efference copy) with
   the felt acceleration times the mass it expects (:func:`felt_friction`): the
-  friction it feels. Unassisted, felt / expected friction stayed in 0.88-1.23
-  over 1171 windows of the same runs (mass estimate ±20 %, friction estimate
-  85-105 %). This is how a compensation that comes on *after* the breakaway
-  (the classifier recognises a transport only once it slides) is felt.
+  friction it feels. Unassisted, that differs from the friction it expects only
+  through its estimates (mass ±20 %, friction 85-105 %). This is how a
+  compensation that comes on *after* the breakaway (the classifier recognises a
+  transport only once it slides) is felt.
 
-A ratio below ``surprise_ratio`` (0.75) cannot happen without assistance: a
-perceptual surprise (force JNDs are ~7-10 %). Then the person rescales what
-they expect of the friction by the felt ratio ``ρ̂`` (``S_FRICTION_SCALE``,
+``surprise_ratio`` (0.75) was chosen below every felt / learned ratio of the
+slips and glides of unassisted runs (measured when it was chosen, issue 15: the
+numbers are in ``docs/teleop_tuning.md``; a test checks that unassisted runs
+never rescale), so a ratio below it means assistance: a perceptual surprise
+(force JNDs are ~7-10 %). Then the person rescales what they expect of the
+friction by the felt ratio ``ρ̂`` (``PlannerState.friction_scale``,
 exactly 1 while nothing surprised them; once rescaled, every window updates it,
 back up to 1 when the help goes; reset at every task's start: each movement
 starts from the learned plan) and keeps the motion they planned with less
@@ -137,8 +141,11 @@ and the mass and friction estimates from ``default_rng([seed, STREAM])``;
 goals are relative to where the object is when the task starts, so a run is a
 function of the seed alone.
 
-The planner state is a flat float vector (:data:`STATE_SIZE`, fields ``S_*``)
-so that a LeafSystem can keep it in its discrete state.
+The planner's state is a :class:`PlannerState` (the task's :class:`TaskPlan`,
+the hand's :class:`Reference`, its :class:`Push`, the :class:`FeltWindow`), and
+:func:`planner_step` gives the next one by the handler of its mode. The
+LeafSystem packs it into its discrete state
+(:func:`~intentsim.systems.teleop.human_operator.pack_planner_state`).
 """
 
 # (No "from __future__ import annotations": pydrake.common.yaml reads field types at run time.)
@@ -166,31 +173,85 @@ MODE_PAUSE = 5  # positioning: between pushes
 MODE_DWELL = 6  # task done (hand relaxed), waiting for the next one
 MODE_NAMES = ("push", "slip", "sustain", "glide", "release", "pause", "dwell")
 
-# Layout of the planner state vector.
-S_TASK = 0  # task index k
-S_MODE = 1
-S_PHASE = 2  # ground truth phase of task k
-S_TASK_START = 3  # object position when task k started (m)
-S_GOAL = 4  # goal of task k (m)
-S_TASK_T0 = 5  # time task k started (s)
-S_REF_T0, S_REF_X, S_REF_V, S_REF_A = 6, 7, 8, 9  # reference anchor
-S_PUSH_DIRECTION, S_PUSH_T0, S_PUSH_FROM, S_PUSH_TO, S_PUSH_TAU = 10, 11, 12, 13, 14
-S_PUSH_COUNT = 15
-S_MODE_END = 16  # end of a reflex delay, pause or dwell (s)
-S_MASS_ESTIMATE, S_FRICTION_ESTIMATE = 17, 18
-# Task plan (sampled at the task's start).
-S_TOLERANCE, S_PUSH_TARGET, S_RAMP_TAU, S_REFLEX_DELAY = 19, 20, 21, 22
-S_RELEASE_TAU, S_SUSTAIN_FORCE, S_GLIDE_DECELERATION = 23, 24, 25
-S_PUSH_PAUSE, S_DWELL = 26, 27
-S_PUSH_OFFSET = 28  # constant part of f_push while riding (cancels the expected feed-forward)
-S_FLUCTUATION_PHASE_1, S_FLUCTUATION_PHASE_2 = 29, 30  # motor-noise phases of the task (rad)
-S_REF_U = 31  # rate of the reference position (m/s; = S_REF_V except while braking)
-S_HOLD_GAIN = 32  # positioning: push held after the slip per metre of error (s/m)
-S_NUDGE_FORCE, S_NUDGE_HOLD = 33, 34  # positioning: the first push, below the breakaway
-S_FRICTION_SCALE = 35  # ρ̂: felt friction / learned friction (1: nothing felt amiss)
-# Transport: the window over which the hand feels the friction while the object slides.
-S_FELT_T0, S_FELT_V0, S_FELT_PUSH_SUM, S_FELT_SAMPLES = 36, 37, 38, 39
-STATE_SIZE = 40
+
+@dataclasses.dataclass(slots=True)
+class TaskPlan:
+    """Task ``index`` and the person's plan for it, sampled at its start (:func:`sample_task`)."""
+
+    index: int
+    phase: int  #: ground truth phase, TRANSPORT or POSITIONING
+    start_position: float  #: m, where the object was when the task started
+    start_time: float  #: s
+    goal: float  #: m
+    tolerance: float  #: m
+    push_target: float  #: N, the level a push approaches
+    ramp_time: float  #: s, push time constant
+    reflex_delay: float  #: s
+    hold_gain: float  #: positioning: s the push is held after the slip per metre of error
+    nudge_force: float  #: N, positioning: the first push, below the breakaway
+    nudge_hold: float  #: s
+    release_time: float  #: s, force time constant of releases and relaxing
+    sustain_force: float  #: N
+    glide_deceleration: float  #: m/s²
+    push_pause: float  #: s
+    dwell: float  #: s
+    fluctuation_phase_1: float  #: rad, phases of the push's fluctuation
+    fluctuation_phase_2: float
+
+
+@dataclasses.dataclass(slots=True)
+class Reference:
+    """The hand's reference, an anchored quadratic: ``x_r = x + u τ + a τ²/2``,
+    ``ẋ_r = v + a τ``, ``τ = t − t0``."""
+
+    t0: float = 0.0  #: s
+    x: float = 0.0  #: m
+    u: float = 0.0  #: m/s, rate of the reference position (= ``v`` except while braking)
+    v: float = 0.0  #: m/s
+    a: float = 0.0  #: m/s²
+    #: N, constant part of f_push while riding: cancels the law's feed-forward of ``v``.
+    push_offset: float = 0.0
+
+
+@dataclasses.dataclass(slots=True)
+class Push:
+    """A first-order push segment, ``direction · (level + (initial − level) e^{−(t − t0)/tau})``
+    (N); ``direction`` 0: no push."""
+
+    direction: float = 0.0
+    t0: float = 0.0  #: s
+    initial: float = 0.0  #: N
+    level: float = 0.0  #: N
+    tau: float = 1.0  #: s
+
+
+@dataclasses.dataclass(slots=True)
+class FeltWindow:
+    """Transport: the window over which the hand feels the sliding object's friction."""
+
+    t0: float = 0.0  #: s
+    v0: float = 0.0  #: m/s
+    push_sum: float = 0.0  #: N, sum of the intended push over the window's ticks
+    samples: float = 0.0
+
+
+@dataclasses.dataclass(slots=True)
+class PlannerState:
+    """The planner between two ticks. A value: :func:`planner_step` and its handlers build
+    a new one (``dataclasses.replace``) and never change one in place, nor its parts,
+    which a new state may share. (Plain rather than frozen dataclasses: the LeafSystem
+    unpacks one per update, and frozen constructors cost several times more.)"""
+
+    mode: int  #: MODE_*
+    mode_end: float  #: s, end of a reflex delay, nudge, pause or dwell
+    push_count: int  #: pushes of this task so far
+    mass_estimate: float  #: m̂, kg
+    friction_estimate: float  #: f̂_k, N
+    friction_scale: float  #: ρ̂: felt friction / learned friction (1: nothing felt amiss)
+    task: TaskPlan
+    reference: Reference
+    push: Push
+    felt: FeltWindow
 
 
 def _pair(low: float, high: float):
@@ -344,43 +405,43 @@ def impedance_force(stiffness: float, damping: float, mass_estimate: float,
             + friction_estimate * math.tanh(v_r / smoothing_velocity) + push)
 
 
-def reference(state, t: float) -> tuple[float, float, float]:
+def reference(state: PlannerState, t: float) -> tuple[float, float, float]:
     """The hand's reference (x_r, ẋ_r, ẍ_r) at ``t`` (an anchored quadratic)."""
-    tau = t - state[S_REF_T0]
-    a = state[S_REF_A]
-    return (state[S_REF_X] + (state[S_REF_U] + 0.5 * a * tau) * tau, state[S_REF_V] + a * tau,
-            a)
+    r = state.reference
+    tau = t - r.t0
+    a = r.a
+    return r.x + (r.u + 0.5 * a * tau) * tau, r.v + a * tau, a
 
 
-def intended_push(state, t: float) -> float:
+def intended_push(state: PlannerState, t: float) -> float:
     """The push the person means to apply (N) at ``t``: the first-order segment."""
-    direction = state[S_PUSH_DIRECTION]
+    p = state.push
+    direction = p.direction
     if direction == 0.0:
         return 0.0
-    target = state[S_PUSH_TO]
-    return direction * (target + (state[S_PUSH_FROM] - target)
-                        * math.exp(-(t - state[S_PUSH_T0]) / state[S_PUSH_TAU]))
+    target = p.level
+    return direction * (target + (p.initial - target) * math.exp(-(t - p.t0) / p.tau))
 
 
-def fluctuation(state, t: float, params: OperatorParameters) -> float:
+def fluctuation(state: PlannerState, t: float, params: OperatorParameters) -> float:
     """The push's relative fluctuation factor at ``t`` (1 ± a few %): two sinusoids."""
     if not params.force_fluctuation:
         return 1.0
     w1, w2 = params.fluctuation_frequencies
     return 1.0 + params.force_fluctuation * 0.7071067811865476 * (
-        math.sin(2.0 * math.pi * w1 * t + state[S_FLUCTUATION_PHASE_1])
-        + math.sin(2.0 * math.pi * w2 * t + state[S_FLUCTUATION_PHASE_2]))
+        math.sin(2.0 * math.pi * w1 * t + state.task.fluctuation_phase_1)
+        + math.sin(2.0 * math.pi * w2 * t + state.task.fluctuation_phase_2))
 
 
-def push_force(state, t: float, params: OperatorParameters) -> float:
+def push_force(state: PlannerState, t: float, params: OperatorParameters) -> float:
     """f_push (N) at ``t``: the intended push with its fluctuation, plus the riding offset."""
     push = intended_push(state, t)
     if push != 0.0:
         push *= fluctuation(state, t, params)
-    return state[S_PUSH_OFFSET] + push
+    return state.reference.push_offset + push
 
 
-def hand_drive(state, t: float, params: OperatorParameters) -> float:
+def hand_drive(state: PlannerState, t: float, params: OperatorParameters) -> float:
     """The part of the hand force that depends on neither the device nor the anchor
     position (N): ``K (x_r − x_a) + B ẋ_r + m̂ ẍ_r + f̂_k tanh(ẋ_r/v_s) + f_push``,
     so that ``f_h = hand_drive + K x_a − K x − B ẋ`` (:func:`anchor_force`). Small
@@ -389,278 +450,327 @@ def hand_drive(state, t: float, params: OperatorParameters) -> float:
     (:func:`reference` and :func:`push_force` inlined: the planner evaluates this
     for every haptic tick.)
     """
-    tau = t - state[S_REF_T0]
-    a = state[S_REF_A]
-    v_r = state[S_REF_V] + a * tau
-    drive = (params.stiffness * (state[S_REF_U] + 0.5 * a * tau) * tau + params.damping * v_r
-             + state[S_MASS_ESTIMATE] * a
-             + state[S_FRICTION_ESTIMATE] * math.tanh(v_r / params.friction_smoothing_velocity)
-             + state[S_PUSH_OFFSET])
-    direction = state[S_PUSH_DIRECTION]
+    r = state.reference
+    tau = t - r.t0
+    a = r.a
+    v_r = r.v + a * tau
+    drive = (params.stiffness * (r.u + 0.5 * a * tau) * tau + params.damping * v_r
+             + state.mass_estimate * a
+             + state.friction_estimate * math.tanh(v_r / params.friction_smoothing_velocity)
+             + r.push_offset)
+    p = state.push
+    direction = p.direction
     if direction == 0.0:
         return drive
-    target = state[S_PUSH_TO]
-    push = direction * (target + (state[S_PUSH_FROM] - target)
-                        * math.exp(-(t - state[S_PUSH_T0]) / state[S_PUSH_TAU]))
+    target = p.level
+    push = direction * (target + (p.initial - target) * math.exp(-(t - p.t0) / p.tau))
     c = params.force_fluctuation
     if c and push != 0.0:
         w1, w2 = params.fluctuation_frequencies
+        task = state.task
         push *= 1.0 + c * 0.7071067811865476 * (
-            math.sin(2.0 * math.pi * w1 * t + state[S_FLUCTUATION_PHASE_1])
-            + math.sin(2.0 * math.pi * w2 * t + state[S_FLUCTUATION_PHASE_2]))
+            math.sin(2.0 * math.pi * w1 * t + task.fluctuation_phase_1)
+            + math.sin(2.0 * math.pi * w2 * t + task.fluctuation_phase_2))
     return drive + push
 
 
-def anchor_force(state, params: OperatorParameters) -> float:
+def anchor_force(state: PlannerState, params: OperatorParameters) -> float:
     """``K x_a`` (N), constant between planner updates."""
-    return params.stiffness * state[S_REF_X]
+    return params.stiffness * state.reference.x
 
 
-def hand_force(state, t: float, position: float, velocity: float,
+def hand_force(state: PlannerState, t: float, position: float, velocity: float,
                params: OperatorParameters) -> float:
     """The force (N) the hand applies to the knob at time ``t`` (the impedance law)."""
     x_r, v_r, a_r = reference(state, t)
-    return impedance_force(params.stiffness, params.damping, state[S_MASS_ESTIMATE],
-                           state[S_FRICTION_ESTIMATE], params.friction_smoothing_velocity,
+    return impedance_force(params.stiffness, params.damping, state.mass_estimate,
+                           state.friction_estimate, params.friction_smoothing_velocity,
                            x_r, v_r, a_r, push_force(state, t, params), position, velocity)
 
 
 # ---------------------------------------------------------------- the planner
+#
+# Each mode has a handler (:data:`_HANDLERS`) that takes the state and what the hand
+# feels and returns the next state; the helpers below build the parts a handler
+# changes (a Reference, a Push, a FeltWindow) from the state as it is, so the order
+# in which a handler combines them is the order of the person's decisions.
 
 
-def _hold(s: list[float], t: float, position: float) -> None:
+def _held(t: float, position: float) -> Reference:
     """Reference at rest where the object is: the hand holds it without force."""
-    s[S_REF_T0], s[S_REF_X], s[S_REF_U], s[S_REF_V], s[S_REF_A] = t, position, 0.0, 0.0, 0.0
-    s[S_PUSH_OFFSET] = 0.0
+    return Reference(t, position, 0.0, 0.0, 0.0, 0.0)
 
 
-def _ride(s: list[float], t: float, position: float, velocity: float,
-          params: OperatorParameters, level: float | None = None, tau: float = 1.0) -> None:
+def _riding(s: PlannerState, t: float, position: float, velocity: float,
+            params: OperatorParameters) -> Reference:
     """Reference anchored at the felt state and moving on at the felt velocity; the offset
     cancels the law's feed-forward of that velocity, so the force is the intended push
     (plus what the impedance makes of the deviation within one planner period: at most
-    ``B·ẍ·5 ms``, ~0.15 N). With ``level``, the push restarts from the hand's present
-    force (no step) toward ``level`` (time constant ``tau``): how riding starts after
-    holding. (Anchoring with an expected acceleration instead would make the law's
-    ``tanh(ẋ_r/v_s)`` term sweep within the period at a crawl: a 0.4 N sawtooth.)"""
-    if level is not None:
-        now = hand_force(s, t, position, velocity, params) / fluctuation(s, t, params)
-        direction = s[S_PUSH_DIRECTION]
-        s[S_PUSH_T0], s[S_PUSH_FROM] = t, now * direction
-        s[S_PUSH_TO], s[S_PUSH_TAU] = level, tau
-    s[S_REF_T0], s[S_REF_X], s[S_REF_U], s[S_REF_V], s[S_REF_A] = (
-        t, position, velocity, velocity, 0.0)
-    s[S_PUSH_OFFSET] = -s[S_FRICTION_ESTIMATE] * math.tanh(
-        velocity / params.friction_smoothing_velocity)
+    ``B·ẍ·5 ms``, ~0.15 N). (Anchoring with an expected acceleration instead would make
+    the law's ``tanh(ẋ_r/v_s)`` term sweep within the period at a crawl: a sawtooth
+    in the force.)"""
+    return Reference(t, position, velocity, velocity, 0.0, -s.friction_estimate * math.tanh(
+        velocity / params.friction_smoothing_velocity))
 
 
-def _brake(s: list[float], t: float, position: float, velocity: float,
-           params: OperatorParameters, level: float | None = None, tau: float = 1.0) -> None:
+def _braking(t: float, position: float, velocity: float) -> Reference:
     """The hand goes along with the object but wants it stopped (reference velocity 0):
-    its damping brakes, ``−B ẋ``. With ``level``, the push restarts from the hand's
-    present force (no step) toward ``level``."""
-    if level is not None:
-        now = hand_force(s, t, position, velocity, params)
-    s[S_REF_T0], s[S_REF_X], s[S_REF_U], s[S_REF_V], s[S_REF_A] = t, position, velocity, 0.0, 0.0
-    s[S_PUSH_OFFSET] = 0.0
-    if level is not None:
-        braking = -params.damping * velocity
-        direction = s[S_PUSH_DIRECTION]
-        s[S_PUSH_T0], s[S_PUSH_FROM] = t, (now - braking) / fluctuation(s, t, params) * direction
-        s[S_PUSH_TO], s[S_PUSH_TAU] = level, tau
+    its damping brakes, ``−B ẋ``."""
+    return Reference(t, position, velocity, 0.0, 0.0, 0.0)
 
 
-def _push_toward(s: list[float], t: float, direction: float, level: float, tau: float) -> None:
-    """Start a push segment from the present intended push toward ``direction · level``."""
-    now = intended_push(s, t) * direction  # the present push, in the new direction
-    s[S_PUSH_DIRECTION], s[S_PUSH_T0] = direction, t
-    s[S_PUSH_FROM], s[S_PUSH_TO], s[S_PUSH_TAU] = now, level, tau
-
-
-def _settle(s: list[float], t: float, position: float, velocity: float,
-            params: OperatorParameters, direction: float, level: float, tau: float) -> None:
-    """Hold the object where it is and move the push from the hand's present force
-    (whatever its terms) toward ``direction · level``: no step in the force."""
+def _from_present_force(s: PlannerState, t: float, position: float, velocity: float,
+                        params: OperatorParameters, direction: float, level: float,
+                        tau: float) -> Push:
+    """A push from the hand's present force (whatever its terms: no step) toward
+    ``direction · level``."""
     now = hand_force(s, t, position, velocity, params) / fluctuation(s, t, params)
-    _hold(s, t, position)
-    s[S_PUSH_DIRECTION], s[S_PUSH_T0] = direction, t
-    s[S_PUSH_FROM], s[S_PUSH_TO], s[S_PUSH_TAU] = now * direction, level, tau
+    return Push(direction, t, now * direction, level, tau)
 
 
-def _start_push(s: list[float], t: float, position: float, velocity: float,
-                params: OperatorParameters, direction: float) -> None:
+def _push_toward(s: PlannerState, t: float, direction: float, level: float,
+                 tau: float) -> Push:
+    """A push from the present intended push toward ``direction · level``."""
+    return Push(direction, t, intended_push(s, t) * direction, level, tau)
+
+
+def _settle(s: PlannerState, t: float, position: float, velocity: float,
+            params: OperatorParameters, direction: float, level: float, tau: float,
+            **changes) -> PlannerState:
+    """Hold the object where it is and move the push from the hand's present force toward
+    ``direction · level``: no step in the force. ``changes``: other fields of the result."""
+    push = _from_present_force(s, t, position, velocity, params, direction, level, tau)
+    return dataclasses.replace(s, reference=_held(t, position), push=push, **changes)
+
+
+def _start_push(s: PlannerState, t: float, position: float, velocity: float,
+                params: OperatorParameters, direction: float) -> PlannerState:
     """A push toward the goal. A positioning phase opens with a nudge: a push to a level
-    below the breakaway, held briefly and let go (``S_MODE_END``); later pushes (and
+    below the breakaway, held briefly and let go (``mode_end``); later pushes (and
     transports) go on until the object slips."""
-    nudge = s[S_PHASE] == POSITIONING and s[S_PUSH_COUNT] == 0
-    level = s[S_NUDGE_FORCE] if nudge else s[S_PUSH_TARGET] * s[S_FRICTION_SCALE]
-    _settle(s, t, position, velocity, params, direction, level, s[S_RAMP_TAU])
-    s[S_MODE] = MODE_PUSH
-    s[S_MODE_END] = t + 3.0 * s[S_RAMP_TAU] + s[S_NUDGE_HOLD] if nudge else math.inf
-    s[S_PUSH_COUNT] += 1
+    task = s.task
+    nudge = task.phase == POSITIONING and s.push_count == 0
+    level = task.nudge_force if nudge else task.push_target * s.friction_scale
+    end = t + 3.0 * task.ramp_time + task.nudge_hold if nudge else math.inf
+    return _settle(s, t, position, velocity, params, direction, level, task.ramp_time,
+                   mode=MODE_PUSH, mode_end=end, push_count=s.push_count + 1)
 
 
-def _finish(s: list[float], t: float, position: float, velocity: float,
-            params: OperatorParameters) -> None:
+def _finish(s: PlannerState, t: float, position: float, velocity: float,
+            params: OperatorParameters) -> PlannerState:
     """Task done: the hand relaxes (reference at the object, force to zero) and dwells."""
-    _settle(s, t, position, velocity, params, s[S_PUSH_DIRECTION] or 1.0, 0.0,
-            s[S_RELEASE_TAU])
-    s[S_MODE], s[S_MODE_END] = MODE_DWELL, t + s[S_DWELL]
+    return _settle(s, t, position, velocity, params, s.push.direction or 1.0, 0.0,
+                   s.task.release_time, mode=MODE_DWELL, mode_end=t + s.task.dwell)
 
 
-def _missing_friction(s: list[float]) -> float:
+def _pause(s: PlannerState, t: float, position: float, velocity: float,
+           params: OperatorParameters) -> PlannerState:
+    """Positioning: let go of the push (the object rests) and pause before the next."""
+    return _settle(s, t, position, velocity, params, s.push.direction, 0.0,
+                   s.task.release_time, mode=MODE_PAUSE, mode_end=t + s.task.push_pause)
+
+
+def _missing_friction(s: PlannerState) -> float:
     """The kinetic friction (N) the hand feels missing, ``(1 − ρ̂) f̂_k``: 0.0 unassisted."""
-    return (1.0 - s[S_FRICTION_SCALE]) * s[S_FRICTION_ESTIMATE]
+    return (1.0 - s.friction_scale) * s.friction_estimate
 
 
-def _start_feeling(s: list[float], t: float, velocity: float) -> None:
-    """Start a window over which the hand feels the sliding object's friction."""
-    s[S_FELT_T0], s[S_FELT_V0], s[S_FELT_PUSH_SUM], s[S_FELT_SAMPLES] = t, velocity, 0.0, 0.0
-
-
-def felt_friction(s, t: float, velocity: float, direction: float) -> float:
+def felt_friction(s: PlannerState, t: float, velocity: float, direction: float) -> float:
     """The kinetic friction (N) the hand infers from the window so far: its mean intended
     push (the efference copy) less the felt acceleration times the mass it expects."""
-    mean_push = s[S_FELT_PUSH_SUM] / s[S_FELT_SAMPLES]
-    acceleration = (velocity - s[S_FELT_V0]) * direction / (t - s[S_FELT_T0])
-    return mean_push - s[S_MASS_ESTIMATE] * acceleration
+    felt = s.felt
+    mean_push = felt.push_sum / felt.samples
+    acceleration = (velocity - felt.v0) * direction / (t - felt.t0)
+    return mean_push - s.mass_estimate * acceleration
 
 
-def _feel_friction(s: list[float], t: float, velocity: float, direction: float,
-                   params: OperatorParameters) -> bool:
-    """Add this tick to the window; at its end compare the felt friction with the learned
-    one. The person rescales ``ρ̂`` only when surprised (below ``surprise_ratio``) or
-    when already rescaled (then they track what they feel, back up to 1). Unassisted the
-    felt ratio stays above ~0.84 (mass estimate ±20 %, friction estimate 85-105 %, net
-    push 0.3-3 N), so this never fires. Returns whether ``ρ̂`` changed."""
-    if t - s[S_FELT_T0] < params.felt_friction_window or not s[S_FELT_SAMPLES]:
-        s[S_FELT_PUSH_SUM] += intended_push(s, t) * direction
-        s[S_FELT_SAMPLES] += 1.0
-        return False
-    ratio = felt_friction(s, t, velocity, direction) / s[S_FRICTION_ESTIMATE]
-    _start_feeling(s, t, velocity)
-    s[S_FELT_PUSH_SUM], s[S_FELT_SAMPLES] = intended_push(s, t) * direction, 1.0
-    old = s[S_FRICTION_SCALE]
-    if ratio < params.surprise_ratio or old != 1.0:
-        s[S_FRICTION_SCALE] = min(max(ratio, 0.0), 1.0)
-    return s[S_FRICTION_SCALE] != old
+def _feel_friction(s: PlannerState, t: float, velocity: float, direction: float,
+                   params: OperatorParameters) -> tuple[FeltWindow, float]:
+    """This tick added to the window and ``ρ̂`` after it. At the window's end the felt
+    friction is compared with the learned one: the person rescales ``ρ̂`` only when
+    surprised (below ``surprise_ratio``) or when already rescaled (then they track what
+    they feel, back up to 1). Unassisted this never fires: ``surprise_ratio`` lies below
+    every felt ratio of unassisted glides (docs/teleop_tuning.md)."""
+    felt = s.felt
+    push = intended_push(s, t) * direction
+    if t - felt.t0 < params.felt_friction_window or not felt.samples:
+        return FeltWindow(felt.t0, felt.v0, felt.push_sum + push, felt.samples + 1.0), (
+            s.friction_scale)
+    ratio = felt_friction(s, t, velocity, direction) / s.friction_estimate
+    scale = s.friction_scale
+    if ratio < params.surprise_ratio or scale != 1.0:
+        scale = min(max(ratio, 0.0), 1.0)
+    return FeltWindow(t, velocity, push, 1.0), scale
 
 
-def _start_task(state: list[float], seed: int, index: int, t: float, position: float,
-                velocity: float, params: OperatorParameters) -> None:
-    task = sample_task(seed, index, position, params)
-    s = state
-    s[S_TASK], s[S_PHASE], s[S_TASK_START], s[S_GOAL], s[S_TASK_T0] = (
-        index, task["phase"], position, task["goal"], t)
-    s[S_TOLERANCE], s[S_PUSH_TARGET], s[S_RAMP_TAU] = (
-        task["tolerance"], task["push_target"], task["ramp_time"])
-    s[S_REFLEX_DELAY], s[S_RELEASE_TAU] = task["reflex_delay"], task["release_time"]
-    s[S_HOLD_GAIN] = task["hold_gain"]
-    s[S_NUDGE_FORCE], s[S_NUDGE_HOLD] = task["nudge_force"], task["nudge_hold"]
-    s[S_SUSTAIN_FORCE], s[S_GLIDE_DECELERATION] = (task["sustain_force"],
-                                                   task["glide_deceleration"])
-    s[S_PUSH_PAUSE], s[S_DWELL] = task["push_pause"], task["dwell"]
-    s[S_FLUCTUATION_PHASE_1], s[S_FLUCTUATION_PHASE_2] = task["fluctuation_phases"]
-    s[S_PUSH_COUNT] = 0
-    s[S_FRICTION_SCALE] = 1.0  # every movement starts from the learned plan
-    _start_push(s, t, position, velocity, params,
-                math.copysign(1.0, task["goal"] - position))
+def _task_plan(seed: int, index: int, t: float, position: float,
+               params: OperatorParameters) -> TaskPlan:
+    """Task ``index``, starting at ``t`` from ``position`` (:func:`sample_task`)."""
+    sampled = sample_task(seed, index, position, params)
+    phase_1, phase_2 = sampled.pop("fluctuation_phases")
+    return TaskPlan(index=index, start_position=position, start_time=t,
+                    fluctuation_phase_1=phase_1, fluctuation_phase_2=phase_2, **sampled)
+
+
+def _begin(s: PlannerState, task: TaskPlan, t: float, position: float, velocity: float,
+           params: OperatorParameters) -> PlannerState:
+    """``task`` starts: every movement starts from the learned plan (ρ̂ = 1), with a push
+    toward its goal."""
+    s = dataclasses.replace(s, task=task, push_count=0, friction_scale=1.0)
+    return _start_push(s, t, position, velocity, params,
+                       math.copysign(1.0, task.goal - position))
 
 
 def initial_state(seed: int, position: float, t: float, params: OperatorParameters
-                  ) -> list[float]:
+                  ) -> PlannerState:
     """The planner at the start of a run: task 0 starts at ``t`` from ``position``."""
-    state = [0.0] * STATE_SIZE
-    state[S_MASS_ESTIMATE], state[S_FRICTION_ESTIMATE] = sample_subject(seed, params)
-    state[S_PUSH_TAU] = 1.0
-    _start_task(state, seed, 0, t, position, 0.0, params)
-    return state
+    mass, friction = sample_subject(seed, params)
+    task = _task_plan(seed, 0, t, position, params)
+    # The hand at rest, no push yet; _begin sets the mode.
+    state = PlannerState(mode=MODE_PUSH, mode_end=0.0, push_count=0, mass_estimate=mass,
+                         friction_estimate=friction, friction_scale=1.0, task=task,
+                         reference=Reference(), push=Push(), felt=FeltWindow())
+    return _begin(state, task, t, position, 0.0, params)
 
 
-def planner_step(state, seed: int, t: float, position: float, velocity: float,
-                 params: OperatorParameters) -> list[float]:
-    """Advance the task state machine at time ``t`` given what the hand feels.
+# Handlers: (state, seed, t, position, velocity, params) -> the next state.
 
-    Returns a new state list (the input is not modified).
-    """
-    s = list(state)
-    mode = s[S_MODE]
-    direction = s[S_PUSH_DIRECTION]
-    speed = abs(velocity)
-    if mode == MODE_PUSH:
-        if speed > params.motion_threshold:  # it slips: the reflex delay starts
-            hold = s[S_REFLEX_DELAY]
-            if s[S_PHASE] == POSITIONING:  # a bigger error: a longer push
-                hold = max(hold, s[S_HOLD_GAIN] * abs(s[S_GOAL] - position))
-            s[S_MODE], s[S_MODE_END] = MODE_SLIP, t + hold
-            felt = abs(intended_push(s, t)) / params.breakaway_force
-            if felt < params.surprise_ratio:  # it gave way far too early: slippery
-                s[S_FRICTION_SCALE] = felt
-                _push_toward(s, t, direction, s[S_PUSH_TARGET] * felt, s[S_RAMP_TAU])
-        elif t >= s[S_MODE_END]:  # the nudge is over: let go, pause, push again
-            _settle(s, t, position, velocity, params, direction, 0.0, s[S_RELEASE_TAU])
-            s[S_MODE], s[S_MODE_END] = MODE_PAUSE, t + s[S_PUSH_PAUSE]
-        elif s[S_FRICTION_SCALE] != 1.0 and t - s[S_PUSH_T0] > 3.0 * s[S_PUSH_TAU]:
-            # Pushed to where it slipped before, and it holds: the help is gone.
-            s[S_FRICTION_SCALE] = 1.0
-            _push_toward(s, t, direction, s[S_PUSH_TARGET], s[S_RAMP_TAU])
-        elif t - s[S_PUSH_T0] > params.push_timeout:  # blocked: give up
-            _finish(s, t, position, velocity, params)
-    elif mode == MODE_SLIP:
-        # The arm still holds (its impedance yields as the object gives way) until the
-        # reflex delay is over; then it goes along with the object.
-        if t >= s[S_MODE_END]:
-            if s[S_PHASE] == TRANSPORT:
-                s[S_MODE] = MODE_SUSTAIN
-                _ride(s, t, position, velocity, params, s[S_SUSTAIN_FORCE] - _missing_friction(s),
-                      s[S_RELEASE_TAU])
-                _start_feeling(s, t, velocity)
-            else:  # positioning: let go of the push and catch the object
-                s[S_MODE] = MODE_RELEASE
-                _brake(s, t, position, velocity, params, 0.0, s[S_RELEASE_TAU])
-    elif mode in (MODE_SUSTAIN, MODE_GLIDE):
-        remaining = (s[S_GOAL] - position) * direction
-        if speed < params.stop_speed:
-            _finish(s, t, position, velocity, params)
-        else:
-            felt = _feel_friction(s, t, velocity, direction, params)
-            _ride(s, t, position, velocity, params)
-            if felt and mode == MODE_SUSTAIN:  # the push that gives the planned net force
-                _push_toward(s, t, direction, s[S_SUSTAIN_FORCE] - _missing_friction(s),
-                             s[S_RELEASE_TAU])
-            if mode == MODE_SUSTAIN and (
-                    remaining <= velocity * velocity / (2.0 * s[S_GLIDE_DECELERATION])):
-                s[S_MODE] = mode = MODE_GLIDE
-            if mode == MODE_GLIDE:
-                # The push that, by the person's model, brakes the glide to a stop at the goal,
-                # within 60-90 % of the friction they expect: the object always slows down
-                # (a glide that falls short stops short instead of crawling on) and the hand
-                # never lets go before it has stopped (an overshoot stops a little late).
-                needed = (velocity * velocity / (2.0 * remaining) if remaining > 0
-                          else math.inf)
-                # Less the friction the hand feels missing (0.0 unassisted: bit-identical).
-                lo, hi = GLIDE_PUSH_RANGE
-                f_k = s[S_FRICTION_ESTIMATE]
-                missing = _missing_friction(s)
-                level = min(max(f_k - missing - s[S_MASS_ESTIMATE] * needed, lo * f_k - missing),
-                            hi * f_k - missing)
-                _push_toward(s, t, direction, level, s[S_RELEASE_TAU])
-    elif mode == MODE_RELEASE:
-        if speed < params.stop_speed:
-            _settle(s, t, position, velocity, params, direction, 0.0, s[S_RELEASE_TAU])
-            s[S_MODE], s[S_MODE_END] = MODE_PAUSE, t + s[S_PUSH_PAUSE]
-        else:
-            _brake(s, t, position, velocity, params)
-    elif mode == MODE_PAUSE:
-        if t >= s[S_MODE_END]:
-            error = s[S_GOAL] - position
-            if abs(error) <= s[S_TOLERANCE] or s[S_PUSH_COUNT] >= params.max_pushes:
-                _finish(s, t, position, velocity, params)
-            else:
-                _start_push(s, t, position, velocity, params, math.copysign(1.0, error))
-    elif mode == MODE_DWELL:
-        if t >= s[S_MODE_END]:
-            _start_task(s, seed, int(s[S_TASK]) + 1, t, position, velocity, params)
-    else:
-        raise ValueError(f"operator planner: unknown mode {mode}")
+
+def _on_push(s: PlannerState, seed: int, t: float, position: float, velocity: float,
+             params: OperatorParameters) -> PlannerState:
+    """Pushing against static friction, waiting for the slip."""
+    task, direction = s.task, s.push.direction
+    if abs(velocity) > params.motion_threshold:  # it slips: the reflex delay starts
+        hold = task.reflex_delay
+        if task.phase == POSITIONING:  # a bigger error: a longer push
+            hold = max(hold, task.hold_gain * abs(task.goal - position))
+        felt = abs(intended_push(s, t)) / params.breakaway_force
+        if felt < params.surprise_ratio:  # it gave way far too early: slippery
+            return dataclasses.replace(
+                s, mode=MODE_SLIP, mode_end=t + hold, friction_scale=felt,
+                push=_push_toward(s, t, direction, task.push_target * felt, task.ramp_time))
+        return dataclasses.replace(s, mode=MODE_SLIP, mode_end=t + hold)
+    if t >= s.mode_end:  # the nudge is over: let go, pause, push again
+        return _pause(s, t, position, velocity, params)
+    if s.friction_scale != 1.0 and t - s.push.t0 > 3.0 * s.push.tau:
+        # Pushed to where it slipped before, and it holds: the help is gone.
+        return dataclasses.replace(s, friction_scale=1.0, push=_push_toward(
+            s, t, direction, task.push_target, task.ramp_time))
+    if t - s.push.t0 > params.push_timeout:  # blocked: give up
+        return _finish(s, t, position, velocity, params)
     return s
+
+
+def _on_slip(s: PlannerState, seed: int, t: float, position: float, velocity: float,
+             params: OperatorParameters) -> PlannerState:
+    """The arm still holds (its impedance yields as the object gives way) until the
+    reflex delay is over; then it goes along with the object."""
+    if t < s.mode_end:
+        return s
+    task, direction = s.task, s.push.direction
+    if task.phase == TRANSPORT:  # sustain the push, riding along; start feeling the friction
+        push = _from_present_force(s, t, position, velocity, params, direction,
+                                   task.sustain_force - _missing_friction(s), task.release_time)
+        return dataclasses.replace(s, mode=MODE_SUSTAIN, push=push,
+                                   reference=_riding(s, t, position, velocity, params),
+                                   felt=FeltWindow(t, velocity, 0.0, 0.0))
+    # Positioning: let go of the push and catch the object (the hand's damping brakes it).
+    now = hand_force(s, t, position, velocity, params)
+    braking = -params.damping * velocity
+    push = Push(direction, t, (now - braking) / fluctuation(s, t, params) * direction, 0.0,
+                task.release_time)
+    return dataclasses.replace(s, mode=MODE_RELEASE, push=push,
+                               reference=_braking(t, position, velocity))
+
+
+def _slide(s: PlannerState, t: float, position: float, velocity: float,
+           params: OperatorParameters) -> PlannerState:
+    """Sustain and glide: the hand feels the friction and rides along."""
+    felt, scale = _feel_friction(s, t, velocity, s.push.direction, params)
+    return dataclasses.replace(s, felt=felt, friction_scale=scale,
+                               reference=_riding(s, t, position, velocity, params))
+
+
+def _glide_push(s: PlannerState, t: float, position: float, velocity: float) -> PlannerState:
+    """The push that, by the person's model, brakes the glide to a stop at the goal, within
+    ``GLIDE_PUSH_RANGE`` of the friction they expect: the object always slows down (a
+    glide that falls short stops short instead of crawling on) and the hand never lets go
+    before it has stopped (an overshoot stops a little late). Less the friction the hand
+    feels missing (0.0 unassisted: bit-identical)."""
+    task, direction = s.task, s.push.direction
+    remaining = (task.goal - position) * direction
+    needed = velocity * velocity / (2.0 * remaining) if remaining > 0 else math.inf
+    lo, hi = GLIDE_PUSH_RANGE
+    f_k = s.friction_estimate
+    missing = _missing_friction(s)
+    level = min(max(f_k - missing - s.mass_estimate * needed, lo * f_k - missing),
+                hi * f_k - missing)
+    return dataclasses.replace(s, push=_push_toward(s, t, direction, level, task.release_time))
+
+
+def _on_sustain(s: PlannerState, seed: int, t: float, position: float, velocity: float,
+                params: OperatorParameters) -> PlannerState:
+    """Transport: the sustained push, until the object would glide to the goal."""
+    if abs(velocity) < params.stop_speed:
+        return _finish(s, t, position, velocity, params)
+    task, direction = s.task, s.push.direction
+    slid = _slide(s, t, position, velocity, params)
+    if slid.friction_scale != s.friction_scale:  # the push that gives the planned net force
+        slid = dataclasses.replace(slid, push=_push_toward(
+            slid, t, direction, task.sustain_force - _missing_friction(slid),
+            task.release_time))
+    remaining = (task.goal - position) * direction
+    if remaining <= velocity * velocity / (2.0 * task.glide_deceleration):
+        return _glide_push(dataclasses.replace(slid, mode=MODE_GLIDE), t, position, velocity)
+    return slid
+
+
+def _on_glide(s: PlannerState, seed: int, t: float, position: float, velocity: float,
+              params: OperatorParameters) -> PlannerState:
+    """Transport: a light push, gliding to a stop at the goal."""
+    if abs(velocity) < params.stop_speed:
+        return _finish(s, t, position, velocity, params)
+    return _glide_push(_slide(s, t, position, velocity, params), t, position, velocity)
+
+
+def _on_release(s: PlannerState, seed: int, t: float, position: float, velocity: float,
+                params: OperatorParameters) -> PlannerState:
+    """Positioning: the push released, the hand braking the sliding object."""
+    if abs(velocity) < params.stop_speed:
+        return _pause(s, t, position, velocity, params)
+    return dataclasses.replace(s, reference=_braking(t, position, velocity))
+
+
+def _on_pause(s: PlannerState, seed: int, t: float, position: float, velocity: float,
+              params: OperatorParameters) -> PlannerState:
+    """Positioning, between pushes: done within tolerance or out of pushes, else push."""
+    if t < s.mode_end:
+        return s
+    error = s.task.goal - position
+    if abs(error) <= s.task.tolerance or s.push_count >= params.max_pushes:
+        return _finish(s, t, position, velocity, params)
+    return _start_push(s, t, position, velocity, params, math.copysign(1.0, error))
+
+
+def _on_dwell(s: PlannerState, seed: int, t: float, position: float, velocity: float,
+              params: OperatorParameters) -> PlannerState:
+    """Task done, the hand relaxed: the next task starts when the dwell is over."""
+    if t < s.mode_end:
+        return s
+    return _begin(s, _task_plan(seed, s.task.index + 1, t, position, params), t, position,
+                  velocity, params)
+
+
+_HANDLERS = {MODE_PUSH: _on_push, MODE_SLIP: _on_slip, MODE_SUSTAIN: _on_sustain,
+             MODE_GLIDE: _on_glide, MODE_RELEASE: _on_release, MODE_PAUSE: _on_pause,
+             MODE_DWELL: _on_dwell}
+
+
+def planner_step(state: PlannerState, seed: int, t: float, position: float, velocity: float,
+                 params: OperatorParameters) -> PlannerState:
+    """Advance the task state machine at time ``t`` given what the hand feels (the device
+    ``position`` and ``velocity``): the handler of the state's mode gives the next state."""
+    handler = _HANDLERS.get(state.mode)
+    if handler is None:
+        raise ValueError(f"operator planner: unknown mode {state.mode}")
+    return handler(state, seed, t, position, velocity, params)

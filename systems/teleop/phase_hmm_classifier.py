@@ -8,6 +8,11 @@ import numpy as np
 from pydrake.systems.framework import DiscreteStateIndex, EventStatus, LeafSystem
 
 from intentsim.systems.shared.hmm_forward import softmax_log_likelihoods
+from intentsim.systems.shared.system_contexts import (
+    check_integer,
+    check_timing,
+    declare_periodic_update,
+)
 from intentsim.systems.teleop.phase_hmm_bank import (
     DEFAULT_WINDOWS,
     PhaseHmmBank,
@@ -73,17 +78,14 @@ class PhaseHmmClassifier(LeafSystem):
         Args:
             bank: the two phase models.
             period: polling period in seconds (default 1 ms).
-            offset: time of the first poll (s).
+            offset: time of the first poll (s), in [0, period).
             windows: window lengths (default (8, 10, 12)).
             min_symbols: symbols before the first decision (default ``min(windows)``).
         """
         super().__init__()
         if not isinstance(bank, PhaseHmmBank):
             raise TypeError(f"bank must be a PhaseHmmBank, got {type(bank).__name__}")
-        if not (math.isfinite(period) and period > 0):
-            raise ValueError(f"period must be a positive number of seconds, got {period!r}")
-        if not (math.isfinite(offset) and offset >= 0):
-            raise ValueError(f"offset must be a non-negative number of seconds, got {offset!r}")
+        period, offset = check_timing(period, offset)
         windows = tuple(windows) if np.iterable(windows) else ()
         if not windows or not all(
             isinstance(w, (int, np.integer)) and not isinstance(w, bool) and w >= 1
@@ -91,14 +93,11 @@ class PhaseHmmClassifier(LeafSystem):
         ):
             raise ValueError(f"windows must be a sequence of integers >= 1, got {windows!r}")
         windows = tuple(int(w) for w in windows)
-        if min_symbols is None:
-            min_symbols = min(windows)
-        if not isinstance(min_symbols, (int, np.integer)) or min_symbols < 1:
-            raise ValueError(f"min_symbols must be an integer >= 1, got {min_symbols!r}")
+        self._min_symbols = check_integer(
+            min(windows) if min_symbols is None else min_symbols, "min_symbols", 1)
         self._bank = bank
-        self._period = float(period)
+        self._period = period
         self._windows = windows
-        self._min_symbols = int(min_symbols)
         self._symbol = self.DeclareVectorInputPort("symbol", 1)
         self._symbol_count = self.DeclareVectorInputPort("symbol_count", 1)
         # Plain ints: the handlers index with them at 1 kHz.
@@ -116,9 +115,7 @@ class PhaseHmmClassifier(LeafSystem):
                             ("log_likelihoods", self._ll_index),
                             ("deciding_window", self._window_index)):
             self.DeclareStateOutputPort(name, DiscreteStateIndex(index))
-        self.DeclarePeriodicDiscreteUpdateEvent(self._period, float(offset), self._update)
-        # The same handler on demand (CalcForcedDiscreteVariableUpdate), for stepping by hand.
-        self.DeclareForcedDiscreteUpdateEvent(self._update)
+        declare_periodic_update(self, self._period, offset, self._update)
 
     # ------------------------------------------------------------ accessors
 
@@ -145,7 +142,7 @@ class PhaseHmmClassifier(LeafSystem):
     # ------------------------------------------------------------ update
 
     def _update(self, context, discrete_state):
-        # Runs at 1 kHz, a symbol comes every ~80 ticks: poll with two scalar reads.
+        # Runs at 1 kHz and most polls find no new symbol: poll with two scalar reads.
         # discrete_state arrives holding the current state (Drake's LeafSystem dispatch).
         seen = self._symbol_count.Eval(context)[0]
         if seen == discrete_state.value(self._count_index)[1]:
