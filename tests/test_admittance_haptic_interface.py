@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from intentsim.systems.teleop import haptic_friction as hf
@@ -164,3 +164,104 @@ def test_contexts_simulated_at_once_do_not_share_state():
     for seed in (1, 2):
         np.testing.assert_array_equal(results[seed], alone[seed])
     assert {k: id(v) for k, v in vars(system).items()} == attributes
+
+
+def test_two_forced_updates_at_one_time_draw_two_noise_samples():
+    """The noise is indexed by the update counter, not by the time: a second update at
+    the same time takes the next sample (the old round(t / period) reused the first)."""
+    system = AdmittanceHapticInterface(seed=7)
+    context = system.CreateDefaultContext()
+    noise = np.random.default_rng([7, 1, 0]).standard_normal((2, 2))
+    state = hf.initial_tick_state(0.0)
+    forces = []
+    for k in range(2):  # both at t = 0
+        step(system, context, 20.0)
+        state, sample = hf.admittance_tick(state, 20.0, noise[k, 0], noise[k, 1],
+                                           system.params)
+        np.testing.assert_array_equal(system.GetOutputPort("sensors").Eval(context), sample)
+        forces.append(sample[3])
+    assert forces[0] != forces[1]  # the force sensor saw two noise samples
+    assert system.updates(context) == 2
+
+
+def test_a_periodic_run_counts_updates_as_time_over_period():
+    """In a simulation from t = 0 the counter is round(t / period) at every update, so the
+    noise sequence is the one the time-indexed noise gave (across a noise block too)."""
+    builder = DiagramBuilder()
+    interface = builder.AddSystem(AdmittanceHapticInterface(seed=5))
+    source = builder.AddSystem(ConstantVectorSource([16.0]))
+    builder.Connect(source.get_output_port(), interface.get_input_port(0))
+    log = LogVectorOutput(interface.GetOutputPort("sensors"), builder, 1e-3)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    period = interface.params.period
+    off = []  # steps whose end time t does not have round(t / period) updates behind it
+
+    def monitor(root):
+        t = root.get_time()
+        if interface.updates(root) != round(t / period):
+            off.append(t)
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(monitor)
+    simulator.AdvanceTo(1.2)
+    context = simulator.get_context()
+    ticks = round(1.2 / period)  # the updates at 0, 1 ms, ..., 1.199 s
+    assert interface.updates(context) == ticks and not off
+    state, samples = hf.initial_tick_state(0.0), []
+    for k in range(ticks):
+        state, sample = hf.admittance_tick(state, 16.0, *AdmittanceHapticInterface.noise(5, k),
+                                           interface.params)
+        samples.append(sample)
+    logged = log.FindLog(context).data().T
+    # the sample logged at k ms shows k updates
+    np.testing.assert_array_equal(logged[1:], np.array(samples[:len(logged) - 1]))
+    assert interface.tick_state(interface.GetMyContextFromRoot(context)) == state
+
+
+def test_unconnected_and_zero_assistance_run_alike_in_a_diagram():
+    runs = {}
+    for connect in (False, True):
+        builder = DiagramBuilder()
+        interface = builder.AddSystem(AdmittanceHapticInterface(seed=2))
+        hand = builder.AddSystem(ConstantVectorSource([18.0]))
+        builder.Connect(hand.get_output_port(), interface.GetInputPort("hand_force"))
+        if connect:
+            zero = builder.AddSystem(ConstantVectorSource([0.0, 0.0]))
+            builder.Connect(zero.get_output_port(), interface.GetInputPort("assistance"))
+        log = LogVectorOutput(interface.GetOutputPort("sensors"), builder, 1e-3)
+        simulator = Simulator(builder.Build())
+        simulator.AdvanceTo(0.3)
+        runs[connect] = log.FindLog(simulator.get_context()).data()
+    np.testing.assert_array_equal(runs[False], runs[True])
+    assert np.ptp(runs[False][0]) > 0.01  # it moved: the run did something
+
+
+def test_set_seed_takes_either_context_a_generator_and_restarts_the_noise():
+    from pydrake.common import RandomGenerator
+
+    builder = DiagramBuilder()
+    system = builder.AddSystem(AdmittanceHapticInterface(seed=1))
+    diagram = builder.Build()
+    root = diagram.CreateDefaultContext()
+    own = system.GetMyMutableContextFromRoot(root)
+    system.get_input_port(0).FixValue(own, [1.0])
+    step(system, own, 1.0)
+    assert system.updates(root) == 1
+    system.set_seed(root, 9)  # the root context is accepted
+    assert system.seed(own) == 9 and system.updates(own) == 0
+    system.set_seed(own, RandomGenerator(4))  # one draw is the seed
+    assert system.seed(own) == RandomGenerator(4)()
+    # The next update takes the new seed's first sample, as a fresh context's first does.
+    fresh_system = AdmittanceHapticInterface(seed=RandomGenerator(4)())
+    fresh = fresh_system.CreateDefaultContext()
+    step(system, own, 1.0)
+    step(fresh_system, fresh, 1.0)
+    force_sensor = [s.GetOutputPort("sensors").Eval(c)[3]
+                    for s, c in ((system, own), (fresh_system, fresh))]
+    assert force_sensor[0] == force_sensor[1]
+    for bad in (-1, 2**53, 1.5, True):
+        with pytest.raises(ValueError, match="seed"):
+            system.set_seed(own, bad)
+    with pytest.raises(ValueError, match="seed"):
+        AdmittanceHapticInterface(seed=-1)

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from intentsim.systems.prosthesis import tracker_model as tm
 from intentsim.systems.prosthesis.depth_hand_tracker import DepthHandTracker
@@ -37,3 +38,46 @@ def test_set_seed_resets_and_reseeds():
         context.SetDiscreteState(update.get_vector().CopyToVector())
     assert not np.array_equal(tracker.GetOutputPort("measured_position").Eval(a),
                               tracker.GetOutputPort("measured_position").Eval(b))
+
+
+def _first_frame(tracker, context):
+    tracker.GetInputPort("true_position").FixValue(context, np.zeros(3))
+    update = tracker.EvalUniquePeriodicDiscreteUpdate(context)
+    context.SetDiscreteState(update.get_vector().CopyToVector())
+    return tracker.GetOutputPort("measured_position").Eval(context).copy()
+
+
+def test_set_seed_is_the_constructor_seed_in_either_context():
+    from pydrake.common import RandomGenerator
+    from pydrake.systems.framework import DiagramBuilder
+
+    builder = DiagramBuilder()
+    tracker = builder.AddSystem(DepthHandTracker(seed=0))
+    root = builder.Build().CreateDefaultContext()
+    tracker.set_seed(root, 9)  # the root context of a diagram holding it
+    own = tracker.GetMyMutableContextFromRoot(root)
+    reference = DepthHandTracker(seed=9)
+    np.testing.assert_array_equal(_first_frame(tracker, own),
+                                  _first_frame(reference, reference.CreateDefaultContext()))
+    tracker.set_seed(own, RandomGenerator(6))  # one draw of a generator is the seed
+    reference = DepthHandTracker(seed=RandomGenerator(6)())
+    np.testing.assert_array_equal(_first_frame(tracker, own),
+                                  _first_frame(reference, reference.CreateDefaultContext()))
+    for bad in (-1, 2**53, 0.5):
+        with pytest.raises(ValueError, match="seed"):
+            tracker.set_seed(own, bad)
+        with pytest.raises(ValueError, match="seed"):
+            DepthHandTracker(seed=bad)
+    with pytest.raises(ValueError, match="seed"):
+        tracker.set_seed(own, 1, session=-2)
+
+
+def test_session_sets_the_bias_only():
+    tracker = DepthHandTracker(tm.TrackerParams(noise_std=[0.0, 0.0, 0.0], latency=0.0,
+                                                drop_probability=0.0))
+    a, b = tracker.CreateDefaultContext(), tracker.CreateDefaultContext()
+    tracker.set_seed(a, 1, session=5)
+    tracker.set_seed(b, 2, session=5)
+    np.testing.assert_array_equal(_first_frame(tracker, a), _first_frame(tracker, b))
+    tracker.set_seed(b, 2)  # session defaults to the seed: another calibration
+    assert not np.array_equal(_first_frame(tracker, a), _first_frame(tracker, b))

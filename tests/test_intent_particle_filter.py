@@ -38,7 +38,7 @@ def simulate(scene, item, seed=None, valid=None, pf=None, duration=2.5):
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     if seed is not None:
-        pf.initialize(context, seed)
+        pf.set_seed(context, seed)
     simulator.AdvanceTo(t[-1] + 1e-9)
     data = {name: log.FindLog(context).data() for name, log in logs.items()}
     return pf, context, data
@@ -145,20 +145,20 @@ def test_nan_measurement_is_skipped_not_raised(scene):
     assert pf.GetOutputPort("predicted_item").Eval(ctx)[0] == -1
 
 
-def test_initialize_starts_a_new_reach(scene):
+def test_set_seed_starts_a_new_reach(scene):
     pf, context, _ = simulate(scene, 2, duration=1.5)
     root = context
     own = pf.GetMyMutableContextFromRoot(root)
     assert pf.get_filter_state(root).step > 0
-    pf.initialize(root, 9)  # the root context is accepted
+    pf.set_seed(root, 9)  # the root context is accepted
     fresh = pf.core.initial_state(9)
     state = pf.get_filter_state(own)
     np.testing.assert_array_equal(state.particles, fresh.particles)
     assert state.step == 0 and state.received == 0 and state.seed == 9
-    pf.initialize(own, RandomGenerator(42))  # a Drake generator draws the seed
+    pf.set_seed(own, RandomGenerator(42))  # a Drake generator draws the seed
     assert pf.get_filter_state(own).seed == RandomGenerator(42)()
     with pytest.raises(ValueError, match="seed"):
-        pf.initialize(own, -3)
+        pf.set_seed(own, -3)
 
 
 def test_constructor_seed_sets_the_default_context(scene):

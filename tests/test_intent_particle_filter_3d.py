@@ -56,7 +56,7 @@ def forced_step(pf, context, time):
 def run_forced(pf, t, z, valid=None, seed=None):
     context = fixed_context(pf, z[0])
     if seed is not None:
-        pf.initialize(context, seed)
+        pf.set_seed(context, seed)
     out = {name: [] for name in OUTPUT_PORTS}
     for k in range(len(t)):
         pf.GetInputPort("measurement").FixValue(context, z[k])
@@ -123,6 +123,17 @@ def test_reaches_in_every_direction_end_on_the_right_object(surround, item, what
     assert out["time_to_arrive"][-1, 0] < 0.2
     np.testing.assert_allclose(out["particle_weights"].sum(axis=1), 1.0)
     np.testing.assert_allclose(out["item_probabilities"].sum(axis=1), 1.0)
+    # On a clean reach it decides at its warm-up (row warmup - 1 holds the estimate after
+    # T+Q frames) and from then on, with a time to arrive: well above zero there (the
+    # hand is ~0.9 s away), near zero at the end.
+    t, z = reach(goal)
+    _, clean = run_forced(IntentParticleFilter3D(surround), t, z)
+    assert np.all(clean["predicted_item"][:warmup - 1, 0] == -1)
+    assert np.all(clean["predicted_item"][warmup - 1:, 0] >= 0), what
+    assert clean["predicted_item"][-1, 0] == item, what
+    tta = clean["time_to_arrive"][warmup - 1:, 0]
+    assert np.all(np.isfinite(tta)) and np.all(tta >= 0.0)
+    assert tta[0] > 0.2 and tta[-1] < 0.2
 
 
 def test_periodic_updates_in_a_diagram_match_forced_ones(surround):
@@ -151,7 +162,7 @@ def test_deterministic_per_seed(surround):
     assert not np.array_equal(a["particles"], c["particles"])
     pf = IntentParticleFilter3D(surround, seed=5)
     context = pf.CreateDefaultContext()
-    pf.initialize(context, RandomGenerator(3))  # one draw of the generator is the seed
+    pf.set_seed(context, RandomGenerator(3))  # one draw of the generator is the seed
     assert pf.get_filter_state(context).seed == RandomGenerator(3)()
     with pytest.raises(ValueError, match="seed"):
         IntentParticleFilter3D(surround, seed=-1)

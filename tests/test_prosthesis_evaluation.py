@@ -43,9 +43,18 @@ def test_pf_table_carries_the_baselines_on_the_same_reaches(dataset):
     assert result["warmup"] == 25 == max(result["declared_warmup"].values())
     for name in ("pf", *ev.BASELINES):
         assert [r["reach"] for r in runs[name]] == list(range(dataset.num_reaches))
-    for table in (result, *result["baselines"].values()):
-        for basis in ("100", "75", "50"):
-            assert 0.0 <= table["accuracy"][basis] <= 1.0
+    # Hand-counted from the runs: per reach, the share of frames from the basis's start
+    # (0, S // 4, S // 2), but not before frame 25, that name the intended item; then
+    # the mean over reaches.
+    for name, table in (("pf", result), *result["baselines"].items()):
+        for basis, quarters in (("100", 0), ("75", 1), ("50", 2)):
+            shares = []
+            for run in runs[name]:
+                predicted = np.asarray(run["predicted"], dtype=int)
+                first = max(quarters * len(predicted) // 4, 25)
+                shares.append(np.mean(predicted[first:] == dataset.label[run["reach"]]))
+            assert table["accuracy"][basis] == pytest.approx(np.mean(shares), abs=1e-12)
+    assert result["accuracy"]["50"] > 0.5  # the PF is right on most of a reach's end
     assert result["baselines"]["nearest"]["tta_nrmse"]["100"] is None
     assert result["baselines"]["heading"]["tta_nrmse"]["100"] is not None
     assert result["cv"] == "item" and result["n_excluded"] == 0

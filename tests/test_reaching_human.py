@@ -30,6 +30,37 @@ def test_set_reach_changes_the_context_only(scene):
         human.set_plan(b, np.full(rk.PLAN_SIZE, np.nan))
 
 
+def test_set_seed_resamples_the_same_reach_from_another_seed(scene):
+    from pydrake.common import RandomGenerator
+    from pydrake.systems.framework import DiagramBuilder
+
+    builder = DiagramBuilder()
+    human = builder.AddSystem(ReachingHuman(scene, seed=1, subject=2, reach_index=3,
+                                            intended_item=1, retract=True))
+    root = builder.Build().CreateDefaultContext()
+    assert human.get_reach_key(root) == (1, 2, 3)
+    plan = human.set_seed(root, 7)  # the root context of a diagram holding it
+    np.testing.assert_array_equal(plan, rk.sample_plan(scene, 1, 7, 2, 3, retract=True))
+    np.testing.assert_array_equal(human.get_plan(root), plan)
+    own = human.GetMyContextFromRoot(root)
+    reference = ReachingHuman(scene, seed=7, subject=2, reach_index=3, intended_item=1,
+                              retract=True)  # the constructor's seed: the same plan
+    np.testing.assert_array_equal(human.get_plan(own),
+                                  reference.get_plan(reference.CreateDefaultContext()))
+    assert human.get_reach_key(own) == (7, 2, 3)
+    human.set_seed(root, RandomGenerator(5))  # one draw of a generator is the seed
+    assert human.get_reach_key(root)[0] == RandomGenerator(5)()
+    human.set_reach(root, seed=0, subject=4, reach_index=0, intended_item=3)
+    assert human.get_reach_key(root) == (0, 4, 0)
+    plan = human.set_seed(root, 2)  # the item and the retraction come from the plan
+    np.testing.assert_array_equal(plan, rk.sample_plan(scene, 3, 2, 4, 0))
+    for bad in (-1, 2**53, 1.5):
+        with pytest.raises(ValueError, match="seed"):
+            human.set_seed(root, bad)
+        with pytest.raises(ValueError, match="seed"):
+            ReachingHuman(scene, seed=bad)
+
+
 # --- Reaches in any direction: the surround world (issue 12) ----------------------
 
 @pytest.fixture(scope="module")

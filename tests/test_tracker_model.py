@@ -51,10 +51,18 @@ def test_dropouts_hold_the_last_value_and_match_the_gilbert_rate():
     valid = np.array([o[1] for o in out])
     expected = 0.05 / (0.05 + 1 / 3)  # stationary dropout fraction
     assert np.mean(valid < 0.5) == pytest.approx(expected, rel=0.1)
+    # Bursts, not single frames: a dropout lasts mean_dropout_frames on average.
+    edges = np.diff(np.concatenate([[0], (valid < 0.5).astype(int), [0]]))
+    lengths = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+    assert lengths.mean() == pytest.approx(3.0, rel=0.1)
     k = int(np.flatnonzero(valid < 0.5)[5])
-    assert valid[k - 1] > 0.5 or valid[k - 1] < 0.5
     last_valid = max(i for i in range(k) if valid[i] > 0.5)
-    np.testing.assert_array_equal(out[k][0], out[last_valid][0])
+    # Every dropped frame up to k holds what the last valid one measured (the hand's
+    # position then: a quiet tracker), not where the hand has gone since.
+    for j in range(last_valid + 1, k + 1):
+        np.testing.assert_array_equal(out[j][0], out[last_valid][0])
+    np.testing.assert_allclose(out[last_valid][0], positions[last_valid], rtol=0, atol=1e-12)
+    assert out[k][0][0] < positions[k][0]
 
 
 def test_nan_input_is_an_invalid_frame_not_a_nan_output():

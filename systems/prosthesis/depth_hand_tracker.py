@@ -3,9 +3,11 @@ camera and PCL palm tracker, or (with another preset) a skeleton tracker's wrist
 
 from __future__ import annotations
 
+from pydrake.common import RandomGenerator
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from intentsim.systems.prosthesis import tracker_model as tm
+from intentsim.systems.shared.system_contexts import as_seed, check_seed, own_context
 
 
 class DepthHandTracker(LeafSystem):
@@ -16,8 +18,10 @@ class DepthHandTracker(LeafSystem):
     defaults) in :mod:`~intentsim.systems.prosthesis.tracker_model`. The defaults
     are the paper's depth-camera palm tracker; pass
     ``tracker_model.skeleton_wrist_tracker()`` for a Kinect-class skeleton
-    tracker's wrist joint (the surround world). The seed is a numeric parameter
-    (:meth:`set_seed`): the same seed gives bit-identical measurements.
+    tracker's wrist joint (the surround world). The constructor's ``seed`` seeds the
+    default context and :meth:`set_seed` reseeds one; the seed is a numeric parameter
+    of the context (the session's calibration bias is drawn into the state). The same
+    seed gives bit-identical measurements.
 
     .. pydrake_system::
 
@@ -40,6 +44,7 @@ class DepthHandTracker(LeafSystem):
         self._params.validate()
         self._layout = tm.state_layout(self._params)
         self.DeclareVectorInputPort("true_position", 3)
+        seed = check_seed(seed)  # a float parameter: exact below 2**53
         self._seed_index = self.DeclareNumericParameter(BasicVector([float(seed)]))
         self._state_index = self.DeclareDiscreteState(tm.initial_state(self._params, seed))
         self.DeclarePeriodicDiscreteUpdateEvent(self._params.period, offset, self._update)
@@ -58,15 +63,21 @@ class DepthHandTracker(LeafSystem):
     def period(self) -> float:
         return self._params.period
 
-    def set_seed(self, context, seed: int, session: int | None = None) -> None:
-        """Reseed ``context`` and reset the tracker.
+    def set_seed(self, context, seed: int | RandomGenerator, session: int | None = None
+                 ) -> None:
+        """Reseed ``context`` (this system's or a root context holding it) and reset the
+        tracker.
 
-        ``seed`` drives the per-frame noise and dropouts; ``session`` (default:
-        ``seed``) the calibration bias, so several recordings can share one calibration.
+        ``seed`` (an integer in ``[0, 2**53)``, or one draw of a ``RandomGenerator``)
+        drives the per-frame noise and dropouts; ``session`` (default: ``seed``) the
+        calibration bias, so several recordings can share one calibration.
         """
+        context = own_context(self, context)
+        seed = as_seed(seed)
+        session = seed if session is None else check_seed(session)
         context.get_mutable_numeric_parameter(self._seed_index).SetAtIndex(0, float(seed))
         context.get_mutable_discrete_state(self._state_index).SetFromVector(
-            tm.initial_state(self._params, seed if session is None else session))
+            tm.initial_state(self._params, session))
 
     def _seed(self, context) -> int:
         return int(context.get_numeric_parameter(self._seed_index).GetAtIndex(0))

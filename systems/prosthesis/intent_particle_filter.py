@@ -43,24 +43,25 @@ class IntentParticleFilter(ParticleFilterSystem):
     - ``item_probabilities`` (K): softmax of -D_KL (eq. 11); uniform until the
       first inference;
     - ``predicted_item`` (1): argmin_k D_KL, or -1 ("none") until T+Q updates
-      have run since (re)initialisation (the first T+Q samples at frame times);
+      have run in the reach (since the default context or :meth:`set_seed`: the
+      first T+Q samples at frame times);
     - ``time_to_arrive`` (1): the particles' weighted mean t_a, seconds, >= 0;
     - ``particles`` (3M): [p_x, p_y, t_a] per particle, flattened row-major,
       Γ frame (use ``scene.from_plane`` on [p_x, p_y, 0] to draw them);
     - ``particle_weights`` (M): their normalised weights;
-    - ``skipped_measurements`` (1): invalid measurements since initialisation;
+    - ``skipped_measurements`` (1): invalid measurements since the reach began;
     - ``item_divergences`` (K): D_KL(I_k || ω) themselves.
 
     Cues with extra inputs (see :mod:`~intentsim.systems.prosthesis.intent_cues`) add one
     vector input port each, named as the cue asks, after ``measurement_valid``.
 
     Randomness is a function of the context: the seed is part of the discrete
-    state, and each step draws from a generator seeded by (seed, step).
-    Drake's ``SetRandomContext`` cannot be customised from Python, so it leaves
-    the default state (seeded by the constructor's ``seed``); use
-    :meth:`initialize` with a seed, or with a ``RandomGenerator`` to draw one,
-    to start a reach with another seed. The same seed and inputs give
-    bit-identical outputs.
+    state, and each step draws from a generator seeded by (seed, step). The
+    constructor's ``seed`` seeds the default context; :meth:`set_seed` (an
+    integer, or one draw of a ``RandomGenerator``) starts a reach with another.
+    Drake's ``SetRandomContext`` cannot be customised from Python: it resets the
+    default state (use ``system_contexts.randomize_context`` to seed from its
+    generator too). The same seed and inputs give bit-identical outputs.
 
     .. pydrake_system::
 

@@ -46,14 +46,14 @@ class IntentParticleFilter3D(ParticleFilterSystem):
     - ``particles`` (3M): each particle's goal point [g_x, g_y, g_z], scene
       frame, flattened row-major (for Meshcat);
     - ``particle_weights`` (M): their normalised weights;
-    - ``skipped_measurements`` (1): invalid measurements since initialisation;
+    - ``skipped_measurements`` (1): invalid measurements since the reach began;
     - ``item_divergences`` (K): the D_k themselves (nats).
 
     Randomness is a function of the context: the seed is part of the discrete
-    state and each step draws from a generator seeded by (seed, step). Use
-    :meth:`initialize` to start a reach with another seed (an integer, or one
-    draw from a ``RandomGenerator``). The same seed and inputs give bit-identical
-    outputs.
+    state and each step draws from a generator seeded by (seed, step). The
+    constructor's ``seed`` seeds the default context; :meth:`set_seed` (an
+    integer, or one draw from a ``RandomGenerator``) starts a reach with another.
+    The same seed and inputs give bit-identical outputs.
 
     .. pydrake_system::
 

@@ -15,7 +15,12 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from intentsim.systems.shared.system_contexts import check_seed, check_timing, own_context
+from intentsim.systems.shared.system_contexts import (
+    as_seed,
+    check_seed,
+    check_timing,
+    own_context,
+)
 
 #: Names of the estimator-contract and diagnostic outputs, in declaration order.
 OUTPUT_PORTS = (
@@ -37,6 +42,10 @@ class ParticleFilterSystem(LeafSystem):
     :meth:`_unpack_own`; they may declare more inputs in :meth:`_declare_inputs` and read
     them in :meth:`_step`. Each group's shape is that of its array in the initial state.
     ``means`` holds the core's ``previous_mean`` and ``motion``, of equal length.
+
+    Seeding (as every stochastic system here): the constructor's ``seed`` is the default
+    context's, :meth:`set_seed` reseeds a context; the seed is held in the ``counters``
+    group, beside the step index, and each step draws from a generator seeded by both.
     """
 
     _STATE: type
@@ -77,8 +86,8 @@ class ParticleFilterSystem(LeafSystem):
         first T + Q − 1 frames and decided from the T+Q-th on (it needs T + Q samples)."""
         return int(self._core.warmup)
 
-    def initialize(self, context, seed: int | RandomGenerator = 0) -> None:
-        """Start a new reach in ``context``: fresh uniform particles from ``seed``.
+    def set_seed(self, context, seed: int | RandomGenerator) -> None:
+        """Reseed ``context`` and start a new reach in it: fresh particles from ``seed``.
 
         ``seed`` is an integer in ``[0, 2**53)`` or a pydrake ``RandomGenerator``
         (one draw from it becomes the seed). Clears the history, the estimates
@@ -86,9 +95,7 @@ class ParticleFilterSystem(LeafSystem):
         ``context`` is this system's context or the root context of a diagram
         holding it.
         """
-        if isinstance(seed, RandomGenerator):
-            seed = seed()
-        self.set_filter_state(context, self._core.initial_state(check_seed(seed)))
+        self.set_filter_state(context, self._core.initial_state(as_seed(seed)))
 
     def get_filter_state(self, context):
         """The core's state in ``context`` (own or root), as copies."""
@@ -101,7 +108,7 @@ class ParticleFilterSystem(LeafSystem):
             context.SetDiscreteState(self._index[name], value.ravel())
 
     def skipped_measurements(self, context) -> int:
-        """Invalid measurements since the last initialisation (own or root context)."""
+        """Invalid measurements since the last :meth:`set_seed` (own or root context)."""
         context = own_context(self, context)
         return int(context.get_discrete_state(self._index["skipped"]).GetAtIndex(0))
 

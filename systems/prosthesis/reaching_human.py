@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common import RandomGenerator
 from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
 
 from intentsim.systems.prosthesis import reach_kinematics as rk
 from intentsim.systems.prosthesis.scene import Scene
+from intentsim.systems.shared.system_contexts import as_seed, check_seed, own_context
 
 
 class ReachingHuman(LeafSystem):
@@ -18,6 +20,12 @@ class ReachingHuman(LeafSystem):
     numeric parameter of the context, so one diagram serves every reach:
     :meth:`set_reach` samples a new plan from ``(seed, subject, reach_index)`` into
     a context. Outputs are closed form in time (no state, no integration error).
+
+    Seeding (as every stochastic system here): the constructor's ``seed`` gives the
+    default context's plan; :meth:`set_seed` resamples a context's reach (the same
+    subject, reach index, item and retraction) from another seed. The
+    ``(seed, subject, reach_index)`` a plan was sampled from is a second numeric
+    parameter, :meth:`get_reach_key`.
 
     Reaches go in any direction from the subject's rest position: forward to the
     paper's row of objects, or sideways, upward and back toward the body on a
@@ -48,9 +56,13 @@ class ReachingHuman(LeafSystem):
         super().__init__()
         self._scene = scene
         self._params = params or rk.ReachingParams()
+        seed = check_seed(seed)  # held as a float: exact below 2**53
         default_plan = rk.sample_plan(scene, intended_item, seed, subject, reach_index,
                                       self._params, retract)
         self._plan_index = self.DeclareNumericParameter(BasicVector(default_plan))
+        # What set_seed keeps; no output reads it (so none depends on it).
+        self._key_index = self.DeclareNumericParameter(
+            BasicVector([float(seed), float(subject), float(reach_index)]))
         depends = {self.time_ticket(), self.numeric_parameter_ticket(
             NumericParameterIndex(self._plan_index))}
         self.DeclareVectorOutputPort("palm_position", 3, self._calc_position,
@@ -64,32 +76,57 @@ class ReachingHuman(LeafSystem):
 
     def set_reach(self, context, *, seed: int, subject: int, reach_index: int,
                   intended_item: int, retract: bool = False) -> np.ndarray:
-        """Sample a reach plan into ``context``; returns the plan vector."""
+        """Sample a reach plan into ``context`` (own or root); returns the plan vector."""
+        seed = check_seed(seed)
         plan = rk.sample_plan(self._scene, intended_item, seed, subject, reach_index,
                               self._params, retract)
         self.set_plan(context, plan)
+        key = own_context(self, context).get_mutable_numeric_parameter(self._key_index)
+        key.SetFromVector([float(seed), float(subject), float(reach_index)])
         return plan
 
+    def set_seed(self, context, seed: int | RandomGenerator) -> np.ndarray:
+        """Resample ``context``'s reach (own or root context) from ``seed`` (an integer in
+        ``[0, 2**53)``, or one draw of a ``RandomGenerator``): the subject and reach index
+        of :meth:`get_reach_key`, the item and the retraction of the current plan. Returns
+        the plan vector."""
+        _, subject, reach_index = self.get_reach_key(context)
+        plan = self.get_plan(context)
+        return self.set_reach(context, seed=as_seed(seed), subject=subject,
+                              reach_index=reach_index, intended_item=int(plan[rk.PLAN_ITEM]),
+                              retract=bool(plan[rk.PLAN_DWELL] >= 0))
+
+    def get_reach_key(self, context) -> tuple[int, int, int]:
+        """The ``(seed, subject, reach_index)`` of the last sampled plan in ``context``."""
+        key = own_context(self, context).get_numeric_parameter(self._key_index).value()
+        return int(key[0]), int(key[1]), int(key[2])
+
     def set_plan(self, context, plan: np.ndarray) -> None:
+        """Write a plan into ``context`` (own or root); :meth:`get_reach_key` is kept."""
         plan = np.asarray(plan, dtype=float)
         if plan.shape != (rk.PLAN_SIZE,) or not np.all(np.isfinite(plan)):
             raise ValueError(f"a reach plan is {rk.PLAN_SIZE} finite numbers")
-        context.get_mutable_numeric_parameter(self._plan_index).SetFromVector(plan)
+        parameter = own_context(self, context).get_mutable_numeric_parameter(self._plan_index)
+        parameter.SetFromVector(plan)
 
     def get_plan(self, context) -> np.ndarray:
+        """The plan vector in ``context`` (own or root)."""
+        return self._plan(own_context(self, context))
+
+    def _plan(self, context) -> np.ndarray:
         return context.get_numeric_parameter(self._plan_index).CopyToVector()
 
     def _calc_position(self, context, output):
-        position, _ = rk.kinematics(self.get_plan(context), context.get_time())
+        position, _ = rk.kinematics(self._plan(context), context.get_time())
         output.SetFromVector(position)
 
     def _calc_velocity(self, context, output):
-        _, velocity = rk.kinematics(self.get_plan(context), context.get_time())
+        _, velocity = rk.kinematics(self._plan(context), context.get_time())
         output.SetFromVector(velocity)
 
     def _calc_item(self, context, output):
-        output.SetAtIndex(0, self.get_plan(context)[rk.PLAN_ITEM])
+        output.SetAtIndex(0, self._plan(context)[rk.PLAN_ITEM])
 
     def _calc_time_to_arrive(self, context, output):
-        output.SetAtIndex(0, float(rk.time_to_arrive(self.get_plan(context),
+        output.SetAtIndex(0, float(rk.time_to_arrive(self._plan(context),
                                                      context.get_time())))

@@ -7,8 +7,10 @@ import functools
 import math
 
 import numpy as np
+from pydrake.common import RandomGenerator
 from pydrake.systems.framework import DiscreteStateIndex, EventStatus, LeafSystem
 
+from intentsim.systems.shared.system_contexts import as_seed, check_seed, own_context
 from intentsim.systems.teleop import haptic_friction as hf
 
 #: Random stream id of the interface's sensor noise (the operator uses another).
@@ -16,6 +18,7 @@ NOISE_STREAM = 1
 #: Ticks of sensor noise drawn at once (one generator per block, not per tick).
 NOISE_BLOCK = 1000
 _SEED = len(hf.TICK_STATE_FIELDS)  # index of the seed in the tick state group
+_UPDATES = _SEED + 1  # index of the update counter (the next update's noise row)
 # Returned by every tick; one instance instead of one per call (Drake copies it).
 _SUCCEEDED = EventStatus.Succeeded()
 
@@ -70,16 +73,19 @@ class AdmittanceHapticInterface(LeafSystem):
     and the added virtual damping (N·s/m, >= 0) the rendered object has over the
     next tick (:func:`haptic_friction.admittance_tick`: friction scaled by ``1 − c``,
     damping ``b`` added; the tick stays exact). Diagrams connect it (a constant zero
-    for no assistance); left unconnected it reads as ``(0, 0)``, so the interface
-    alone behaves as before. ``(0, 0)`` runs the unassisted arithmetic bit for bit.
+    for no assistance); left unconnected (no value) it reads as ``(0, 0)``, so the
+    interface alone behaves as before. ``(0, 0)`` runs the unassisted arithmetic bit for bit.
     A value outside those ranges (or NaN) stops the simulation with a ValueError.
 
-    Randomness: the sensor noise of tick ``k`` is a fixed function of the
-    ``seed`` held in the context's state (:meth:`set_seed`) and of ``k``:
-    row ``k % 1000`` of ``default_rng([seed, 1, k // 1000])``'s draws
-    (:func:`noise_block`), so the same seed gives bit-identical runs, and the
-    system object holds nothing a run changes. A non-finite
-    hand force stops the simulation with a ValueError naming the time.
+    Randomness: the sensor noise of update ``k`` is a fixed function of the
+    ``seed`` and of ``k``, both held in the context's state: row ``k % 1000`` of
+    ``default_rng([seed, 1, k // 1000])``'s draws (:func:`noise_block`), so the same
+    seed gives bit-identical runs, and the system object holds nothing a run changes.
+    ``k`` counts the updates (periodic or forced) since the default context or
+    :meth:`set_seed` (:meth:`updates`), so two updates at one time draw two samples; in
+    a periodic run from t = 0 it is ``t / period``. The constructor's ``seed`` seeds the
+    default context, :meth:`set_seed` reseeds one. A non-finite hand force stops the
+    simulation with a ValueError naming the time.
     """
 
     def __init__(self, params: hf.InterfaceParameters | None = None, *,
@@ -91,10 +97,11 @@ class AdmittanceHapticInterface(LeafSystem):
         start = hf.initial_tick_state(float(initial_position))
         self._hand_force = self.DeclareVectorInputPort("hand_force", 1)
         self._assistance = self.DeclareVectorInputPort("assistance", 2)
-        # The whole tick state (haptic_friction.TICK_STATE_FIELDS) and the seed in one
-        # group, so a tick reads one vector; the ``sensors`` and ``device_state`` groups are
-        # written with it every tick and exist for the state output ports.
-        self._tick = int(self.DeclareDiscreteState(list(start) + [float(int(seed))]))
+        # The whole tick state (haptic_friction.TICK_STATE_FIELDS), the seed and the update
+        # counter in one group, so a tick reads one vector; the ``sensors`` and
+        # ``device_state`` groups are written with it every tick and exist for the state
+        # output ports.
+        self._tick = int(self.DeclareDiscreteState(list(start) + [float(check_seed(seed)), 0.0]))
         self._sensors = int(self.DeclareDiscreteState([start[6], 0.0, 0.0, 0.0]))
         self._device = int(self.DeclareDiscreteState([start[0], start[1]]))
         self.DeclarePeriodicDiscreteUpdateEvent(self._params.period, 0.0, self._update)
@@ -106,24 +113,37 @@ class AdmittanceHapticInterface(LeafSystem):
             prerequisites_of_calc={self.discrete_state_ticket(DiscreteStateIndex(self._tick))})
         # Read once: the tick uses plain floats (editing params afterwards has no effect).
         self._coefficients = hf.tick_coefficients(self._params)
-        self._period = self._coefficients.dt
 
     @property
     def params(self) -> hf.InterfaceParameters:
         return self._params
 
-    def set_seed(self, context, seed: int) -> None:
-        """The seed of the sensor noise, held in ``context`` (with the state)."""
-        context.get_mutable_discrete_state(self._tick).SetAtIndex(_SEED, float(int(seed)))
+    def set_seed(self, context, seed: int | RandomGenerator) -> None:
+        """Reseed the sensor noise in ``context`` (this system's or a root context holding
+        it): ``seed`` is an integer in ``[0, 2**53)`` or one draw of a ``RandomGenerator``.
+        The noise restarts at its first sample (update counter 0); the device, the object
+        and the sensors keep their state."""
+        tick = own_context(self, context).get_mutable_discrete_state(self._tick)
+        tick.SetAtIndex(_SEED, float(as_seed(seed)))
+        tick.SetAtIndex(_UPDATES, 0.0)
 
     def seed(self, context) -> int:
-        return int(context.get_discrete_state(self._tick).GetAtIndex(_SEED))
+        """The noise seed in ``context`` (own or root)."""
+        return int(own_context(self, context).get_discrete_state(self._tick).GetAtIndex(_SEED))
+
+    def updates(self, context) -> int:
+        """Updates since the default context or :meth:`set_seed` in ``context`` (own or
+        root): the noise row of the next one."""
+        context = own_context(self, context)
+        return int(context.get_discrete_state(self._tick).GetAtIndex(_UPDATES))
 
     def set_initial_position(self, context, position: float) -> None:
-        """Put device, object and encoder at rest at ``position`` (m) in ``context``."""
+        """Put device, object and encoder at rest at ``position`` (m) in ``context``; the
+        noise stream goes on (seed and update counter kept)."""
         s = hf.initial_tick_state(float(position))
+        tick = context.get_discrete_state(self._tick)
         self._write(context.get_mutable_discrete_state(), s, (s[6], 0.0, 0.0, 0.0),
-                    self.seed(context))
+                    tick.GetAtIndex(_SEED), tick.GetAtIndex(_UPDATES))
 
     def tick_state(self, context) -> tuple[float, ...]:
         """The state as :data:`haptic_friction.TICK_STATE_FIELDS`."""
@@ -135,9 +155,9 @@ class AdmittanceHapticInterface(LeafSystem):
         block, row = divmod(step, NOISE_BLOCK)
         return noise_block(seed, block)[row]
 
-    def _write(self, discrete_state, tick, sample, seed: float) -> None:
+    def _write(self, discrete_state, tick, sample, seed: float, updates: float) -> None:
         # Assigning into the mutable views is cheaper than set_value (no new vector).
-        discrete_state.get_mutable_value(self._tick)[:] = tick + (seed,)
+        discrete_state.get_mutable_value(self._tick)[:] = tick + (seed, updates)
         discrete_state.get_mutable_value(self._sensors)[:] = sample
         discrete_state.get_mutable_value(self._device)[:] = tick[0:2]
 
@@ -148,19 +168,21 @@ class AdmittanceHapticInterface(LeafSystem):
         # Drake fills discrete_state with the current state before calling a LeafSystem's
         # handler, and reading it there costs half as much as reading the context.
         state = discrete_state.value(self._tick).tolist()
+        updates = state.pop()
         seed = state.pop()
         t = context.get_time()
-        block, row = divmod(round(t / self._period), NOISE_BLOCK)
+        # By update, not by time: a forced update at a periodic one's time draws anew.
+        block, row = divmod(int(updates), NOISE_BLOCK)
         noise = noise_block(int(seed), block)[row]
         force = self._hand_force.Eval(context).tolist()[0]
-        try:  # one small read per tick; a connected port costs no more than this
+        if self._assistance.HasValue(context):
             compensation, damping = self._assistance.Eval(context).tolist()
-        except RuntimeError:  # unconnected (the interface on its own): no assistance
+        else:  # unconnected (the interface on its own): no assistance
             compensation = damping = 0.0
         try:
             tick, sample = hf.admittance_tick(state, force, noise[0], noise[1],
                                               self._coefficients, compensation, damping)
         except ValueError as e:
             raise ValueError(f"AdmittanceHapticInterface at t = {t:.6f} s: {e}") from None
-        self._write(discrete_state, tick, sample, seed)
+        self._write(discrete_state, tick, sample, seed, updates + 1.0)
         return _SUCCEEDED

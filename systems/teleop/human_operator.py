@@ -23,6 +23,7 @@ from pydrake.systems.framework import (
 )
 from pydrake.systems.primitives import LinearSystem, Multiplexer
 
+from intentsim.systems.shared.system_contexts import as_seed, check_seed, own_context
 from intentsim.systems.teleop import operator_planning as op
 
 # One instance each instead of one per call (Drake copies the returned status).
@@ -199,7 +200,7 @@ class OperatorPlanner(LeafSystem):
         self._samples = int(round(samples))
         self._dt = float(haptic_period)
         self._device_state = self.DeclareVectorInputPort("device_state", 2)
-        default = op.initial_state(int(seed), 0.0, 0.0, self._params)
+        default = op.initial_state(check_seed(seed), 0.0, 0.0, self._params)
         hold = initial_hold(op.hand_drive(default, 0.0, self._params), self._samples)
         # What an update reads, in one group: the packed planner state, the hold it
         # announced last, whether the next hold is the first (1.0) after initialization,
@@ -233,11 +234,13 @@ class OperatorPlanner(LeafSystem):
         """Haptic ticks per planner period (the length of ``drive_samples``)."""
         return self._samples
 
-    def set_seed(self, context, seed: int) -> None:
-        """The seed of this run's operator and tasks, held in ``context`` (with the
-        state: the initialization event samples the run from it)."""
+    def set_seed(self, context, seed) -> None:
+        """The seed of this run's operator and tasks (an int or a ``RandomGenerator``: one
+        draw), held in ``context`` (this system's or a root one) with the state: the
+        initialization event samples the run from it."""
+        context = own_context(self, context)
         context.get_mutable_discrete_state(self._planner).SetAtIndex(
-            PLANNER_STATE_SIZE + self._samples + 1, float(int(seed)))
+            PLANNER_STATE_SIZE + self._samples + 1, float(as_seed(seed)))
 
     def planner_state(self, context) -> op.PlannerState:
         """The planner's state in ``context``."""
@@ -371,8 +374,10 @@ class HumanOperator(Diagram):
     def planner(self) -> OperatorPlanner:
         return self._planner
 
-    def set_seed(self, context, seed: int) -> None:
-        """The seed of this run's operator and tasks, held in ``context`` (this diagram's)."""
+    def set_seed(self, context, seed) -> None:
+        """The seed of this run's operator and tasks (an int or a ``RandomGenerator``),
+        held in ``context`` (this diagram's or a root one holding it)."""
+        context = own_context(self, context)
         self._planner.set_seed(self.GetMutableSubsystemContext(self._planner, context), seed)
 
     def planner_state(self, context) -> op.PlannerState:
