@@ -8,7 +8,7 @@ from test_prosthesis_hmm_fit import default_scene, synthetic_data
 
 from intentsim.diagrams.commands import cli
 from intentsim.diagrams.prosthesis import hmm_grid as gr
-from intentsim.systems.prosthesis.item_hmm_bank import load_item_bank
+from intentsim.systems.prosthesis.item_hmm_bank import CandidateHmmBank, load_item_bank
 from intentsim.systems.prosthesis.reach_dataset import validate
 
 
@@ -113,3 +113,20 @@ def test_command_on_a_local_dask_cluster(data, scene, tmp_path, monkeypatch, cap
     assert cli.main(["train", "prosthesis-hmm", "--dataset", str(dataset), "--out",
                      str(tmp_path / "x.npz"), "--jobs", "2", "--cluster", "local:2"]) == 2
     assert "not both" in capsys.readouterr().err
+
+
+def test_feature_sets_restrict_the_grid_and_o5_saves_a_candidate_bank(data, scene, tmp_path,
+                                                                     monkeypatch, capsys):
+    monkeypatch.setitem(gr.GRIDS, "quick", gr.GridSpec("quick", (3, 5), (1,), 1))
+    dataset = write_dataset(tmp_path / "reaches.npz", data, scene)
+    out = tmp_path / "bank.npz"
+    args = ["train", "prosthesis-hmm", "--dataset", str(dataset), "--out", str(out),
+            "--folds", "3", "--feature-sets"]
+    assert cli.main(args + ["5"]) == 0
+    printed = capsys.readouterr().out
+    assert "O(5)" in printed and "O(3)" not in printed and "selected O(5)" in printed
+    bank = load_item_bank(out)
+    assert isinstance(bank, CandidateHmmBank) and bank.classes == ("target", "other")
+    for bad in ("4", "x", ""):
+        assert cli.main(args + [bad]) == 2
+        assert "--feature-sets" in capsys.readouterr().err

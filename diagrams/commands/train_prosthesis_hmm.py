@@ -46,8 +46,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dataset", required=True, type=Path, help="reach dataset .npz")
     parser.add_argument("--out", required=True, type=Path, help="output model file (.npz)")
     parser.add_argument("--grid", choices=sorted(GRIDS), default="quick",
-                        help="quick: sets 1-4 x N_M {1,2,4,8}, N_B 2 (minutes); "
-                             "paper: N_M 1..42, N_B 15 (default: quick)")
+                        help="quick: sets 1-5 x N_M {1,2,4,8}, N_B 2 (minutes); "
+                             "paper: sets 1-4 x N_M 1..42, N_B 15 (default: quick)")
+    parser.add_argument("--feature-sets", metavar="LIST",
+                        help="only these of the grid's feature sets, e.g. 5 or 3,4 (O(5): "
+                             "candidate-relative, runs on any scene)")
     parser.add_argument("--cv", choices=CV_MODES, default="item",
                         help="selection folds: stratified by item, or grouped by subject "
                              "(no subject in both a training and a test fold) (default: item)")
@@ -78,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
         check_output_dir(path, flag)
     warmup = as_int(args.warmup, "--warmup", minimum=0)
     grid = GRIDS[args.grid]
+    if args.feature_sets is not None:
+        grid = dataclasses.replace(grid, feature_sets=_feature_sets(args.feature_sets, grid))
     if args.restarts is not None:
         grid = dataclasses.replace(grid, n_restarts=as_int(args.restarts, "--restarts"))
     dataset = load_reach_dataset(args.dataset)
@@ -119,3 +124,14 @@ def run(args: argparse.Namespace) -> int:
                                             "selected": chosen})
         print(f"wrote {args.json}")
     return 0
+
+
+def _feature_sets(text: str, grid) -> tuple[int, ...]:
+    try:
+        chosen = tuple(sorted({int(part) for part in text.split(",") if part.strip()}))
+    except ValueError:
+        chosen = ()
+    if not chosen or not set(chosen) <= set(grid.feature_sets):
+        raise ValueError(f"--feature-sets {text}: a comma-separated list of the {grid.name} "
+                         f"grid's feature sets {list(grid.feature_sets)}")
+    return chosen

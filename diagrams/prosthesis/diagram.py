@@ -123,7 +123,7 @@ def _make_particle_filter_3d(config: ps.ParticleFilter3D, scene: Scene, period: 
 def _make_hmm_bank(config: ps.HmmBank, scene: Scene, period: float, seed: int):
     path = config.model or model_path("prosthesis_hmm.npz")
     bank = load_item_bank(path, scene=scene)
-    return ItemHmmClassifier(bank, period=period, offset=ESTIMATOR_OFFSET,
+    return ItemHmmClassifier(bank, scene=scene, period=period, offset=ESTIMATOR_OFFSET,
                              undecided_steps=config.undecided_steps)
 
 

@@ -6,7 +6,9 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from intentsim.systems.prosthesis.item_hmm_bank import (
+    CandidateHmmBank,
     ItemHmmBank,
+    ProsthesisBank,
     OnlineState,
     initial_online_state,
     prosthesis_step,
@@ -46,7 +48,11 @@ class ItemHmmClassifier(LeafSystem):
     items the bank was trained with), standardised with class κ's scaler and
     pushed through model κ's forward recursion
     (:func:`~intentsim.systems.prosthesis.item_hmm_bank.prosthesis_step`):
-    O(Σ N_κ²) work per sample whatever the length of the reach.
+    O(Σ N_κ²) work per sample whatever the length of the reach. A
+    :class:`~intentsim.systems.prosthesis.item_hmm_bank.CandidateHmmBank` (feature
+    set O(5)) has no items of its own: it scores each of the ``scene``'s K items
+    (required) with its two shared models, and ``log_likelihoods`` holds the K
+    log-likelihood ratios.
 
     Outputs: ``log_likelihoods`` (K) is ``log p(O^[κ]_1..O^[κ]_t | λ_κ)`` in
     unscaled feature units (the bank adds its scalers' log Jacobian);
@@ -65,7 +71,7 @@ class ItemHmmClassifier(LeafSystem):
     classifier by one sample.
     """
 
-    def __init__(self, bank: ItemHmmBank, *, scene=None, period: float = DEFAULT_PERIOD,
+    def __init__(self, bank: ProsthesisBank, *, scene=None, period: float = DEFAULT_PERIOD,
                  offset: float = 0.0, undecided_steps: int = 0):
         """
         Args:
@@ -77,14 +83,15 @@ class ItemHmmClassifier(LeafSystem):
             undecided_steps: sampling steps before the first decision (0).
         """
         super().__init__()
-        if not isinstance(bank, ItemHmmBank):
-            raise TypeError(f"bank must be an ItemHmmBank, got {type(bank).__name__}")
+        if not isinstance(bank, (ItemHmmBank, CandidateHmmBank)):
+            raise TypeError(f"bank must be an ItemHmmBank or a CandidateHmmBank, got "
+                            f"{type(bank).__name__}")
         self._period, offset = check_timing(period, offset)
         self._undecided_steps = check_integer(undecided_steps, "undecided_steps", 0)
         self._bank = bank
         self._items = bank.items_for(scene)
-        k = bank.n_classes
-        state = initial_online_state(bank)
+        k = len(self._items)
+        state = initial_online_state(bank, k)
         self._measurement = self.DeclareVectorInputPort("measurement", 3)
         self._valid = self.DeclareVectorInputPort("measurement_valid", 1)
         self._features_index = self.DeclareDiscreteState(state.features)
@@ -111,7 +118,7 @@ class ItemHmmClassifier(LeafSystem):
     # ------------------------------------------------------------ accessors
 
     @property
-    def bank(self) -> ItemHmmBank:
+    def bank(self) -> ProsthesisBank:
         return self._bank
 
     @property
