@@ -402,18 +402,10 @@ def train_bank(reaches_t, reaches_z, labels, scene, feature_set: int, n_states,
             basis = np.concatenate([f[c] for f in all_feats])
         else:
             basis = pooled
-        mean = basis.mean(axis=0)
-        scale = basis.std(axis=0)
-        scale[~(scale > 1e-12)] = 1.0
-        model, score, failed = fit_class_hmm(
-            [(s - mean) / scale for s in seqs], per_class[c], n_restarts, derived_seed(seed, c),
-            options,
-        )
-        models.append(model)
-        means.append(mean)
-        scales.append(scale)
-        report.append({"log_likelihood": score, "failed_restarts": failed,
-                       "n_sequences": len(seqs), "n_samples": int(X.shape[0])})
+        fitted = _fit_standardised(seqs, basis, per_class[c], n_restarts,
+                                   derived_seed(seed, c), options)
+        for into, value in zip((models, means, scales, report), fitted, strict=True):
+            into.append(value)
     return ItemHmmBank.from_hmmlearn(
         models, scene.item_names, feature_set=feature_set,
         moving_average_window=options.window, scaler_mean=np.array(means),
@@ -422,6 +414,20 @@ def train_bank(reaches_t, reaches_z, labels, scene, feature_set: int, n_states,
                   "seed": int(seed), "options": dataclasses.asdict(options),
                   "classes": report},
     )
+
+
+def _fit_standardised(seqs, basis: np.ndarray, n_states: int, n_restarts: int, seed: int,
+                      options: TrainingOptions):
+    """One model on ``seqs`` standardised by the mean and spread of ``basis`` (a feature with
+    no spread keeps scale 1): ``(model, mean, scale, report)``."""
+    mean = basis.mean(axis=0)
+    scale = basis.std(axis=0)
+    scale[~(scale > 1e-12)] = 1.0
+    model, score, failed = fit_class_hmm([(x - mean) / scale for x in seqs], n_states,
+                                         n_restarts, seed, options)
+    return model, mean, scale, {"log_likelihood": score, "failed_restarts": failed,
+                                "n_sequences": len(seqs),
+                                "n_samples": int(sum(len(x) for x in seqs))}
 
 
 def _train_candidate_bank(all_feats, labels, per_class, n_restarts: int, seed: int,
@@ -436,19 +442,10 @@ def _train_candidate_bank(all_feats, labels, per_class, n_restarts: int, seed: i
     if not sets[0]:
         raise ValueError("no training reach with a valid sample")
     both = np.concatenate(sets[0] + sets[1])
-    models, means, scales, report = [], [], [], []
-    for c, seqs in enumerate(sets):
-        X = np.concatenate(seqs)
-        basis = X if options.scaler == "class" else both
-        mean, scale = basis.mean(axis=0), basis.std(axis=0)
-        scale[~(scale > 1e-12)] = 1.0
-        model, score, failed = fit_class_hmm([(x - mean) / scale for x in seqs], per_class[c],
-                                             n_restarts, derived_seed(seed, c), options)
-        models.append(model)
-        means.append(mean)
-        scales.append(scale)
-        report.append({"log_likelihood": score, "failed_restarts": failed,
-                       "n_sequences": len(seqs), "n_samples": int(X.shape[0])})
+    models, means, scales, report = zip(*(
+        _fit_standardised(seqs, np.concatenate(seqs) if options.scaler == "class" else both,
+                          per_class[c], n_restarts, derived_seed(seed, c), options)
+        for c, seqs in enumerate(sets)), strict=True)
     return CandidateHmmBank.from_hmmlearn(
         models, scaler_mean=np.array(means), scaler_scale=np.array(scales),
         moving_average_window=options.window,

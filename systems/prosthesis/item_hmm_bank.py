@@ -100,6 +100,16 @@ def _read_arrays(view, shapes: dict[str, tuple[int, ...]]) -> None:
 class _ScaledBank(BankView):
     """What both prosthesis banks do with their models and per-class scalers."""
 
+    def _read_features(self) -> int:
+        """Check the wrapped bank and set ``feature_set`` and ``moving_average_window`` from
+        its metadata; the feature set."""
+        if not isinstance(self.bank, HmmBank):
+            raise TypeError(f"bank must be an HmmBank, got {type(self.bank).__name__}")
+        fs, w = _check_feature_meta(self.bank)
+        object.__setattr__(self, "feature_set", fs)
+        object.__setattr__(self, "moving_average_window", w)
+        return fs
+
     # ------------------------------------------------------------ the models
 
     @property
@@ -155,16 +165,10 @@ class ItemHmmBank(_ScaledBank):
     item_positions: np.ndarray = dataclasses.field(init=False, repr=False)
 
     def __post_init__(self):
-        bank = self.bank
-        if not isinstance(bank, HmmBank):
-            raise TypeError(f"bank must be an HmmBank, got {type(bank).__name__}")
-        fs, w = _check_feature_meta(bank)
-        if fs == CANDIDATE_FEATURE_SET:
+        if self._read_features() == CANDIDATE_FEATURE_SET:
             raise ValueError("feature set 5 is candidate-relative: its bank is a "
                              "CandidateHmmBank, not one model per item")
-        object.__setattr__(self, "feature_set", fs)
-        object.__setattr__(self, "moving_average_window", w)
-        k, d = bank.n_classes, bank.n_features
+        k, d = self.bank.n_classes, self.bank.n_features
         _read_arrays(self, {"scaler_mean": (k, d), "scaler_scale": (k, d),
                             "item_positions": (k, 3)})
 
@@ -215,17 +219,12 @@ class CandidateHmmBank(_ScaledBank):
     scaler_scale: np.ndarray = dataclasses.field(init=False, repr=False)
 
     def __post_init__(self):
-        bank = self.bank
-        if not isinstance(bank, HmmBank):
-            raise TypeError(f"bank must be an HmmBank, got {type(bank).__name__}")
-        fs, w = _check_feature_meta(bank)
-        if fs != CANDIDATE_FEATURE_SET or bank.classes != CANDIDATE_CLASSES:
+        fs = self._read_features()
+        if fs != CANDIDATE_FEATURE_SET or self.bank.classes != CANDIDATE_CLASSES:
             raise ValueError(f"a candidate bank holds feature set {CANDIDATE_FEATURE_SET} "
                              f"models of classes {CANDIDATE_CLASSES}, got feature set {fs}, "
-                             f"classes {bank.classes}")
-        object.__setattr__(self, "feature_set", fs)
-        object.__setattr__(self, "moving_average_window", w)
-        d = bank.n_features
+                             f"classes {self.bank.classes}")
+        d = self.bank.n_features
         _read_arrays(self, {"scaler_mean": (2, d), "scaler_scale": (2, d)})
 
     @classmethod
