@@ -8,14 +8,12 @@
 #
 # Chosen on training subjects only: subjects 0-7 of the paper-world protocol
 # (`intentsim dataset prosthesis`, seed 0), the paper's protocol (moving average
-# of 10, first 25 frames excluded). One factor at a time from the defaults
-# (0.867 / 0.872 / 0.967 on subjects 0-7): T 5 / 8 / 10 / 12 with Q 5 or 2,
-# Σ_r 4-16 cm, θ 0, ε_r 0.01-0.3, Σ 1-6 cm, N 3, M 1000, prior margin 0.3;
-# only T moved the score (T = 10, Q = 2: 0.889 / 0.893 / 0.982; T = 12: the
-# same within 0.001; the shorter warm-up kept). Held-out subjects 8-9: see the
-# module docstring of particle_filter_core.py for the numbers.
+# of 10, first 25 frames excluded), one factor at a time from the defaults (T,
+# Q, Σ_r, θ, ε_r, Σ, N, M, prior margin); only T moved the score. The numbers,
+# each beside the command that prints it today, are in docs/pf_tuning.md
+# ("The tuned configuration").
 #
-# Why T matters (the diagnosis, in that docstring): a line/parabola fitted to
+# Why T matters (the diagnosis, in docs/pf_tuning.md): a line/parabola fitted to
 # the last 20 moving-averaged positions (0.67 s of fit + 0.15 s of filter lag)
 # extrapolates where the hand was heading half a second ago; reaches bow
 # sideways and lift, so the extrapolation is biased until late in the reach.

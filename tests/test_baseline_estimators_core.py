@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from intentsim.systems.prosthesis import baseline_estimators_core as core
@@ -176,6 +176,12 @@ def test_goal_inference_undecided_before_and_at_the_start():
 @given(start=points, current=points, length=st.floats(0.0, 10.0),
        beta=st.floats(0.1, 1e4))
 @settings(max_examples=60, deadline=None)
+@example(
+    start=np.array([0., 0., 0.]),
+    current=np.array((1.2393135522321691e-08, 0.0, 1.0)),
+    length=4.0,
+    beta=1.0,
+).via('discovered failure')
 def test_goal_inference_probabilities_do_not_depend_on_the_path_length(
         start, current, length, beta):
     base = core.PathState(start, current, 1.0, 0.0, 0.5, 2)

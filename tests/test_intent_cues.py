@@ -8,6 +8,7 @@ from example_modules import load_example
 from reach_histories import T, history_of, straight
 
 from intentsim.systems.prosthesis.intent_cues import (
+    ARRIVAL_DEPTH,
     ItemProximityCue,
     TimeToArriveCue,
     TrajectoryCue,
@@ -110,7 +111,7 @@ def test_item_proximity_weight_hand_computed(scene):
 def test_time_to_arrive_targets_hand_computed():
     # straight: Γ at t = 2 s; every instant's constant-velocity estimate agrees
     h = history_of(straight, n=T + 5)
-    cue = TimeToArriveCue(std=0.25, mixture_instants=5)
+    cue = TimeToArriveCue(std=0.25, mixture_instants=5, arrival_depth=0.0)  # arrival at Γ
     targets, present = cue.targets(h)
     assert present.all()
     np.testing.assert_allclose(targets, 2.0 - h.now, atol=1e-9)
@@ -118,6 +119,9 @@ def test_time_to_arrive_targets_hand_computed():
     np.testing.assert_allclose(cue.targets(later)[0], 1.9 - h.now, atol=1e-9)
     deeper = TimeToArriveCue(arrival_depth=0.08).targets(h)[0]
     np.testing.assert_allclose(deeper, 2.4 - h.now, atol=1e-9)  # 0.08 m more at 0.2 m/s
+    # the default: the grasp point ARRIVAL_DEPTH behind Γ, 4.5 cm more at 0.2 m/s
+    assert TimeToArriveCue().arrival_depth == ARRIVAL_DEPTH == 0.045
+    np.testing.assert_allclose(TimeToArriveCue().targets(h)[0], 2.225 - h.now, atol=1e-9)
 
 
 def test_time_to_arrive_weight_hand_computed_and_prepare_agrees_with_targets():
@@ -137,12 +141,33 @@ def test_time_to_arrive_weight_hand_computed_and_prepare_agrees_with_targets():
 
 def test_time_to_arrive_regimes_behind_parallel_and_clipping():
     behind = history_of(lambda t: (0.0, 0.1, -0.01 - 0.001 * t))
-    targets, present = TimeToArriveCue().targets(behind)
+    targets, present = TimeToArriveCue(arrival_depth=0.0).targets(behind)
     assert present.all() and np.all(targets == 0.0)  # arrived, whatever the velocity
+    # 1 cm behind Γ is still in front of the default arrival surface, and slow: no component
+    assert not TimeToArriveCue().targets(behind)[1].any()
     parallel = history_of(lambda t: (0.1 * t, 0.1, 0.3))
     assert TimeToArriveCue().prepare(parallel, None) is None  # v·n ≈ 0: no component
     slow = history_of(lambda t: (0.0, 0.1, 0.4 - 0.05 * t))
     assert TimeToArriveCue(regime_threshold=0.01, max_time=5.0).targets(slow)[0][0] == 5.0
+
+
+def test_trajectory_prepare_holds_the_means_scaled(scene):
+    # one equation (eqs. 12, 15, 16) behind means() and prepare(): c2, c1, projections
+    h = history_of(lambda t: (0.1 * t, 0.1, 0.1 - 0.2 * t + 0.01 * t * t), n=T + 3, start=0.6)
+    cue = TrajectoryCue(std=[0.03, 0.02], mixture_instants=5)
+    means, _ = cue.means(h)
+    f = h.curve_features(T, 6)
+    assert f.linear_ok[:4].all() and not f.quadratic_ok[:4].any()  # behind Γ: c1 (eq. 15)
+    np.testing.assert_array_equal(means[:4], f.linear_crossing[:4])
+    np.testing.assert_array_equal(means[4:], f.positions[4:, :2])  # unfitted: eq. 16
+    reaching = history_of(straight, n=T + 2)  # in front, inwards: c2 where fitted
+    f2 = reaching.curve_features(T, 6)
+    assert f2.quadratic_ok[:3].all()
+    np.testing.assert_array_equal(cue.means(reaching)[0][:3], f2.quadratic_crossing[:3])
+    jx, jy, mix, log_mix = cue.prepare(h, scene)
+    np.testing.assert_allclose(np.column_stack([jx, jy]) * [0.03, 0.02] / math.sqrt(0.5), means)
+    np.testing.assert_allclose(mix, mixture_weights(0.99, 6))
+    np.testing.assert_allclose(log_mix, np.log(mix))
 
 
 def test_cue_arguments_are_validated():

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from reach_histories import DT, T, history_of, straight
 
+from intentsim.systems.prosthesis import measurement_history as mh
 from intentsim.systems.prosthesis.measurement_history import (
     INWARDS,
     PARALLEL,
@@ -94,3 +95,28 @@ def test_region_index(scene):
     assert region_index(scene, centre + [0.0, 0.0, scene.region_radius * 1.01]) == -1
     assert region_index(scene, [np.nan, 0.0, 0.0]) == -1
     assert region_index(scene, None) == -1
+
+
+def test_column_names_index_the_rows_as_the_properties_do():
+    # the cues' scalar code reads rows through the COL_* names: one layout
+    h = history_of(straight, n=T + 1)
+    f = h.curve_features(T, 2)
+    row = f.rows[0]
+    assert len(row) == mh.FEATURE_COLUMNS
+    assert row[mh.COL_TIME] == f.times[0]
+    assert row[mh.COL_POSITION] == f.positions[0].tolist()
+    assert row[mh.COL_PROJECTION] == f.positions[0, :2].tolist()
+    assert row[mh.COL_DEPTH] == f.positions[0, 2]
+    assert row[mh.COL_VELOCITY] == f.velocities[0].tolist()
+    assert row[mh.COL_NORMAL_VELOCITY] == f.velocities[0, 2]
+    assert row[mh.COL_LINEAR_CROSSING] == f.linear_crossing[0].tolist()
+    assert row[mh.COL_QUADRATIC_CROSSING] == f.quadratic_crossing[0].tolist()
+    assert [row[mh.COL_FITTED], row[mh.COL_LINEAR_OK], row[mh.COL_QUADRATIC_OK],
+            row[mh.COL_FILLED]] == [1.0, 1.0, 1.0, 1.0]
+    # the named columns cover the row once each
+    covered = []
+    for name in ("COL_TIME", "COL_POSITION", "COL_FITTED", "COL_VELOCITY", "COL_LINEAR_CROSSING",
+                 "COL_LINEAR_OK", "COL_QUADRATIC_CROSSING", "COL_QUADRATIC_OK", "COL_FILLED"):
+        col = getattr(mh, name)
+        covered += list(range(col.start, col.stop)) if isinstance(col, slice) else [col]
+    assert sorted(covered) == list(range(mh.FEATURE_COLUMNS))

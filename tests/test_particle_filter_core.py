@@ -6,7 +6,13 @@ import pytest
 from example_modules import load_example
 
 from intentsim.systems.prosthesis import resampling
-from intentsim.systems.prosthesis.intent_cues import IntentCue
+from intentsim.systems.prosthesis.intent_cues import (
+    ARRIVAL_DEPTH,
+    IntentCue,
+    ItemProximityCue,
+    TimeToArriveCue,
+    TrajectoryCue,
+)
 from intentsim.systems.prosthesis.measurement_history import curve_features
 from intentsim.systems.prosthesis.particle_filter_core import (
     IntentFilterCore,
@@ -67,6 +73,16 @@ def test_defaults_are_the_papers(core):
         100, 10, 0.99, 20, 5)
     assert [c.name for c in core.cues] == ["trajectory", "item_proximity", "time_to_arrive"]
     assert core.warmup == 25
+
+
+def test_hand_built_cues_are_the_default_cues():
+    # one source of every default: a cue list built by hand is the filter's own
+    built = default_cues(ParticleFilterParams())
+    by_hand = [TrajectoryCue(), ItemProximityCue(), TimeToArriveCue()]
+    for default, hand in zip(built, by_hand, strict=True):
+        assert type(default) is type(hand) and repr(default) == repr(hand)
+    assert vars(built[2]) == vars(by_hand[2])
+    assert by_hand[2].arrival_depth == ParticleFilterParams().arrival_depth == ARRIVAL_DEPTH
 
 
 @pytest.mark.parametrize("change, message", [
@@ -324,3 +340,89 @@ def test_many_particles_run_vectorised(scene):
     blocked, total = core._weigh(active, True, state.particles)
     np.testing.assert_allclose(blocked, core._linear_product(active, state.particles), rtol=1e-12)
     assert total == pytest.approx(blocked.sum())
+
+
+# --- the process model (eqs. 5-7): prediction and motion term, without cues ---------------
+
+
+def process_core(scene, **change):
+    """The filter without cues (flat weights) and with a wide box: the process model alone."""
+    change = {"state_min": [-10.0, -10.0, -10.0], "state_max": [10.0, 10.0, 10.0], **change}
+    return IntentFilterCore(scene, dataclasses.replace(ParticleFilterParams(), **change), [])
+
+
+def sorted_rows(x):
+    return x[np.lexsort(x.T[::-1])]
+
+
+def test_prediction_adds_the_motion_term_once_per_step_hand_computed(scene):
+    # Σ = 0 and flat weights (every particle resampled once): x_t = x_{t-1} + m_t (eq. 7)
+    core = process_core(scene, num_particles=4, iterations=3, transition_std=[0.0, 0.0, 0.0],
+                        motion_gain=0.5)
+    particles = np.array([[0.0, 0.0, 1.0], [0.1, 0.0, 1.0], [0.0, 0.1, 2.0], [0.1, 0.1, 2.0]])
+    state = dataclasses.replace(core.initial_state(0), particles=particles,
+                                weights=np.full(4, 0.25), previous_mean=np.array([0.0, 0.1, 2.0]),
+                                motion=np.array([0.02, -0.01, -0.1]))
+    after = core.step(state, 0.0, [0.0, 0.1, 0.3])
+    # once per step, not once per iteration (N = 3 would give x + 3 m)
+    np.testing.assert_allclose(sorted_rows(after.particles),
+                               sorted_rows(particles + [0.02, -0.01, -0.1]), atol=1e-15)
+    np.testing.assert_allclose(after.previous_mean, [0.07, 0.04, 1.4])
+    # eq. 6 for the next step: 0.5 * ((0.07, 0.04, 1.4) - (0.0, 0.1, 2.0))
+    np.testing.assert_allclose(after.motion, [0.035, -0.03, -0.3])
+    assert after.time_to_arrive == pytest.approx(1.4)
+
+
+def test_invalid_measurement_coasts_on_the_motion_term_hand_computed(scene):
+    # one prediction, clipped to the box [-10, 10]² x [0, 3]; weights kept, no resampling
+    core = process_core(scene, num_particles=4, transition_std=[0.0, 0.0, 0.0],
+                        state_min=[-10.0, -10.0, 0.0], state_max=[10.0, 10.0, 3.0])
+    particles = np.array([[0.0, 0.0, 1.0], [9.8, 0.0, 2.9], [0.0, -9.9, 0.5], [1.0, 1.0, 1.0]])
+    weights = np.array([0.1, 0.2, 0.3, 0.4])
+    state = dataclasses.replace(core.initial_state(0), particles=particles, weights=weights,
+                                previous_mean=np.array([2.0, -2.0, 1.0]),
+                                motion=np.array([0.5, -0.25, 0.25]))
+    after = core.step(state, 0.0, [np.nan, 0.1, 0.3])
+    np.testing.assert_allclose(after.particles, [[0.5, -0.25, 1.25], [10.0, -0.25, 3.0],
+                                                 [0.5, -10.0, 0.75], [1.5, 0.75, 1.25]])
+    np.testing.assert_array_equal(after.weights, weights)
+    np.testing.assert_allclose(after.previous_mean, [2.8, -2.775, 1.45])
+    np.testing.assert_allclose(after.motion, [0.8, -0.775, 0.45])  # x̄_t - x̄_{t-1}
+    assert (after.skipped, after.received) == (1, 0)
+
+
+@pytest.mark.parametrize("valid, draws", [(True, 4), (False, 1)])
+def test_prediction_noise_is_gaussian_around_the_motion_term(scene, valid, draws):
+    # eq. 5: x ~ N(x_{t-1} + m, Σ) per prediction; a valid step predicts N = 4 times (flat
+    # weights keep every particle), so its spread is sqrt(N) Σ around x_{t-1} + m
+    m = 20000
+    std = np.array([0.01, 0.02, 0.05])
+    core = process_core(scene, num_particles=m, iterations=4, transition_std=list(std))
+    motion = np.array([0.01, -0.02, 0.1])
+    state = dataclasses.replace(core.initial_state(0), particles=np.tile([0.0, 0.0, 1.0], (m, 1)),
+                                motion=motion)
+    after = core.step(state, 0.0, [0.0, 0.1, 0.3], valid=valid)
+    spread = std * math.sqrt(draws)
+    np.testing.assert_allclose(after.particles.mean(axis=0), [0.0, 0.0, 1.0] + motion,
+                               atol=5 * spread.max() / math.sqrt(m))
+    np.testing.assert_allclose(after.particles.std(axis=0), spread, rtol=0.03)
+
+
+def test_first_motion_term_is_the_collapse_of_the_prior(scene):
+    # step 1 predicts with m = 0; the m it hands on is x̄_1 - x̄_0, x̄_0 the uniform prior's mean
+    core = IntentFilterCore(scene, dataclasses.replace(ParticleFilterParams(),
+                                                       transition_std=[0.0, 0.0, 0.0]))
+    start = core.initial_state(3)
+    np.testing.assert_array_equal(start.motion, np.zeros(3))
+    np.testing.assert_allclose(start.previous_mean, start.particles.mean(axis=0))
+    hand = [0.2, 0.15, 0.40]  # one measurement: the hand has not moved
+    first = core.step(start, 0.0, hand)
+    np.testing.assert_allclose(first.motion, first.previous_mean - start.previous_mean)
+    # with Σ = 0 only resampling moved the cloud: towards the hand's projection (W_r, eq. 16)
+    target = scene.to_plane(np.asarray(hand))[:2]
+    assert (np.linalg.norm(first.previous_mean[:2] - target)
+            < np.linalg.norm(start.previous_mean[:2] - target) - 0.02)
+    # step 2 moves every particle by that collapse (shown on a prediction-only step)
+    second = core.step(first, DT, [np.nan] * 3)
+    np.testing.assert_allclose(second.particles,
+                               np.clip(first.particles + first.motion, *core.state_box()))

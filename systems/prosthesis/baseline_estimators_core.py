@@ -240,7 +240,10 @@ def goal_inference_estimate(items: np.ndarray, path: PathState,
     S itself every cost is 0 (a tie, −1)."""
     if path.count == 0:
         return Estimate(uniform(len(items)), -1, -1.0)
-    costs = goal_costs(items, path.start, path.last, path.path_length)
+    # C(ξ_S→Q) is common to every goal: decided and normalised without it, so that adding
+    # it cannot round a near-tie one way or the other (hypothesis found a 1e-8 m tie that
+    # a path length of 4 m decided).
+    costs = goal_costs(items, path.start, path.last, 0.0)
     predicted = decide(-costs)
     tta = -1.0
     if predicted >= 0:

@@ -68,11 +68,26 @@ import math
 import numpy as np
 
 from intentsim.systems.prosthesis.measurement_history import (
-    INWARDS,
+    COL_DEPTH,
+    COL_FITTED,
+    COL_LINEAR_CROSSING,
+    COL_LINEAR_OK,
+    COL_NORMAL_VELOCITY,
+    COL_PROJECTION,
+    COL_QUADRATIC_CROSSING,
+    COL_QUADRATIC_OK,
+    COL_TIME,
     CurveFeatures,
     MeasurementHistory,
 )
 from intentsim.systems.prosthesis.scene import Scene
+
+#: Default depth of the arrival surface behind Γ [m], the one default of
+#: :class:`TimeToArriveCue` and ``ParticleFilterParams.arrival_depth``: the paper
+#: world's hand arrives at its grasp point 4.5 cm behind Γ (items 8 cm behind Γ,
+#: grasped 3.5 cm in front of their centre), the event the datasets' ``t_arrive``
+#: names. 0 puts the surface on Γ itself (eq. 1 read literally).
+ARRIVAL_DEPTH = 0.045
 
 
 def mixture_weights(decay: float, count: int) -> np.ndarray:
@@ -149,7 +164,36 @@ class _CurveCue(IntentCue):
         return history.curve_features(self.fit_points, self.mixture_instants + 1)
 
 
-class TrajectoryCue(_CurveCue):
+class _KernelMixtureCue(_CurveCue):
+    """A curve cue whose w is a λ0-weighted mixture of Gaussian kernels (eqs. 13, 20).
+
+    ``prepare`` returns a tuple that ends with the mixture weights ω_i and their
+    logs; a subclass gives ``_half_d2(params, particles)``, the (M, L) array of
+    ½ (x - μ_i)ᵀ Σ⁻¹ (x - μ_i) of every particle to the L means (a new array:
+    it is overwritten).
+    """
+
+    epsilon: float
+
+    def _half_d2(self, params, particles):  # pragma: no cover
+        raise NotImplementedError
+
+    def weight(self, params, particles):
+        """``ε + Σ_i ω_i exp(-½ (x - μ_i)ᵀ Σ⁻¹ (x - μ_i))`` per particle, (M,)."""
+        e = self._half_d2(params, particles)
+        np.negative(e, out=e)
+        w = np.exp(e, out=e).dot(params[-2])
+        w += self.epsilon
+        return w
+
+    def log_weight(self, params, particles):
+        if self.epsilon > 0.0:
+            return np.log(self.weight(params, particles))
+        # ε = 0: the mixture in log space, finite where every kernel underflows
+        return _log_mixture(-self._half_d2(params, particles), params[-1])
+
+
+class TrajectoryCue(_KernelMixtureCue):
     """W_r, the trajectory weight function (eqs. 12-16), off inside a region R_k.
 
     Per instant i of the last Q+1: if the hand moves inwards (``v_i·n̂ < -θ``,
@@ -195,45 +239,40 @@ class TrajectoryCue(_CurveCue):
             mixture_weights(self.decay, n) for n in range(1, mixture_instants + 2)
         ]
 
+    def _mean_points(self, features: CurveFeatures) -> list:
+        """The mixture means j_i as [x, y] lists, newest first (eqs. 12, 15, 16).
+
+        Scalar code over the rows: L <= Q+1 is small, and it runs every step.
+        """
+        limit = -self.regime_threshold
+        points = []
+        for r in features.rows:
+            if r[COL_FITTED] > 0.5 and r[COL_NORMAL_VELOCITY] < limit:  # inwards (eq. 12)
+                if r[COL_QUADRATIC_OK] > 0.5:  # c2 where it exists (eq. 15)
+                    points.append(r[COL_QUADRATIC_CROSSING])
+                    continue
+                if r[COL_LINEAR_OK] > 0.5:  # else c1
+                    points.append(r[COL_LINEAR_CROSSING])
+                    continue
+            points.append(r[COL_PROJECTION])  # the projection (eq. 16)
+        return points
+
     def means(self, history: MeasurementHistory) -> tuple[np.ndarray, np.ndarray]:
         """The mixture means j_i (L, 2) and regimes s_i (L,), newest first."""
         f = self._features(history)
-        regimes = f.regimes(self.regime_threshold)
-        means = f.positions[:, :2].copy()  # eq. 16
-        inwards = regimes == INWARDS
-        use_c2 = inwards & f.quadratic_ok
-        use_c1 = inwards & ~f.quadratic_ok & f.linear_ok
-        means[use_c2] = f.quadratic_crossing[use_c2]
-        means[use_c1] = f.linear_crossing[use_c1]
-        return means, regimes
-
-    def _scaled_means(self, features: CurveFeatures):
-        """:meth:`means` scaled by sqrt(½)/σ, as two lists (scalar code: L <= Q+1 is small)."""
-        limit = -self.regime_threshold
-        sx, sy = self._scale_xy
-        xs, ys = [], []
-        for r in features.rows:
-            if r[4] > 0.5 and r[7] < limit:  # fitted, inwards (eq. 12)
-                if r[13] > 0.5:  # c2 exists (eq. 15)
-                    xs.append(r[11] * sx)
-                    ys.append(r[12] * sy)
-                    continue
-                if r[10] > 0.5:  # else c1
-                    xs.append(r[8] * sx)
-                    ys.append(r[9] * sy)
-                    continue
-            xs.append(r[1] * sx)  # projection (eq. 16)
-            ys.append(r[2] * sy)
-        return xs, ys
+        means = np.array(self._mean_points(f), dtype=float).reshape(-1, 2)
+        return means, f.regimes(self.regime_threshold)
 
     def prepare(self, history, scene):
         if history.size == 0:
             return None
         if self.replaced_in_regions and history.region(scene) >= 0:
             return None
-        xs, ys = self._scaled_means(self._features(history))
-        mix = self._mixture[len(xs)]
-        return np.array(xs), np.array(ys), mix, np.log(mix)
+        points = self._mean_points(self._features(history))
+        sx, sy = self._scale_xy  # scaled by sqrt(½)/σ for _half_d2
+        mix = self._mixture[len(points)]
+        return (np.array([x * sx for x, _ in points]), np.array([y * sy for _, y in points]),
+                mix, np.log(mix))
 
     def _half_d2(self, params, particles):
         jx, jy = params[0], params[1]
@@ -243,20 +282,6 @@ class TrajectoryCue(_CurveCue):
         dy *= dy
         dx += dy
         return dx
-
-    def weight(self, params, particles):
-        """``ε_r + W_r`` per particle, (M,)."""
-        e = self._half_d2(params, particles)
-        np.negative(e, out=e)
-        w = np.exp(e, out=e).dot(params[2])
-        w += self.epsilon
-        return w
-
-    def log_weight(self, params, particles):
-        if self.epsilon > 0.0:
-            return np.log(self.weight(params, particles))
-        e = self._half_d2(params, particles)
-        return _log_mixture(-e, params[3])
 
 
 class ItemProximityCue(IntentCue):
@@ -298,7 +323,7 @@ class ItemProximityCue(IntentCue):
         return np.log(self.weight(params, particles))  # W_b > 0: finite even for ε = 0
 
 
-class TimeToArriveCue(_CurveCue):
+class TimeToArriveCue(_KernelMixtureCue):
     """W_e, the time-to-arrive weight function (eqs. 19-20).
 
     Eq. 19 writes ``t_{a,i} = H_{z,i} / (v_i·n̂) - t_elapsed``. With n̂ pointing
@@ -316,9 +341,11 @@ class TimeToArriveCue(_CurveCue):
       the hand is not coming; unfitted: no velocity) the instant has no
       component.
 
-    ``arrival_depth`` (metres behind Γ, default 0) moves the arrival surface
-    from Γ itself (the paper's definition of t_a, eq. 1) to a parallel plane
-    deeper in, e.g. the items' depth if "arrival" is to mean touching the item.
+    ``arrival_depth`` (metres behind Γ) places the arrival surface, a plane
+    parallel to Γ: t_a is the time until the hand reaches it. The default,
+    :data:`ARRIVAL_DEPTH`, is the paper world's grasp point, the arrival its
+    datasets' ground truth names; 0 puts it on Γ (the paper's t_a of eq. 1, the
+    time until the hand intercepts Γ).
     The remaining components' weights λ0^i are renormalised; with none, the cue
     returns ``None``. ``W_e(t_a) = Σ_i ω_i exp(-½ (t_a - t_{a,i})² / σ_e²)``.
     """
@@ -334,7 +361,7 @@ class TimeToArriveCue(_CurveCue):
         decay: float = 0.99,
         regime_threshold: float = 0.03,
         max_time: float = 3.5,
-        arrival_depth: float = 0.0,
+        arrival_depth: float = ARRIVAL_DEPTH,
     ):
         super().__init__(fit_points, mixture_instants, decay, regime_threshold)
         self.std = _check_positive(std, "time-to-arrive std (Σ_e)")
@@ -345,56 +372,50 @@ class TimeToArriveCue(_CurveCue):
         self.arrival_depth = float(arrival_depth)
         self._scale = math.sqrt(0.5) / self.std
 
+    def _components(self, features: CurveFeatures, now: float) -> tuple[list, list, list]:
+        """(row indices, t_{a,i}, λ0^i) of the instants that have a component, newest first.
+
+        Eq. 19 as read in the class docstring. Scalar code over the rows: L <= Q+1
+        is small, and it runs every step.
+        """
+        limit, depth0 = -self.regime_threshold, self.arrival_depth
+        instants, targets, lams = [], [], []
+        lam, decay = 1.0, self.decay
+        for i, r in enumerate(features.rows):
+            depth = r[COL_DEPTH] + depth0
+            vn = r[COL_NORMAL_VELOCITY]
+            t = None
+            if depth <= 0.0:  # on or behind the arrival surface
+                t = 0.0
+            elif r[COL_FITTED] > 0.5 and vn < limit:  # fitted and inwards
+                t = min(max(depth / -vn - (now - r[COL_TIME]), 0.0), self.max_time)
+            if t is not None:
+                instants.append(i)
+                targets.append(t)
+                lams.append(lam)
+            lam *= decay
+        return instants, targets, lams
+
     def targets(self, history: MeasurementHistory) -> tuple[np.ndarray, np.ndarray]:
         """(t_{a,i} (L,), has_component (L,)), newest first; see the class docstring."""
         f = self._features(history)
-        depth = f.positions[:, 2] + self.arrival_depth
-        vn = f.velocities[:, 2]
-        arrived = depth <= 0.0
-        coming = f.fitted & (vn < -self.regime_threshold) & ~arrived
-        targets = np.zeros(depth.shape[0])
-        if np.any(coming):
-            elapsed = history.now - f.times[coming]
-            t = depth[coming] / -vn[coming] - elapsed
-            targets[coming] = np.clip(t, 0.0, self.max_time)
-        return targets, arrived | coming
+        instants, targets, _ = self._components(f, history.now)
+        out, present = np.zeros(len(f)), np.zeros(len(f), dtype=bool)
+        out[instants] = targets
+        present[instants] = True
+        return out, present
 
     def prepare(self, history, scene):
         if history.size == 0:
             return None
-        limit, depth0, now = -self.regime_threshold, self.arrival_depth, history.now
-        targets, mix = [], []
-        lam, decay = 1.0, self.decay
-        for r in self._features(history).rows:  # scalar code: L <= Q+1 is small
-            depth = r[3] + depth0
-            if depth <= 0.0:  # on or behind the arrival surface
-                targets.append(0.0)
-                mix.append(lam)
-            elif r[4] > 0.5 and r[7] < limit:  # fitted and inwards
-                t = depth / -r[7] - (now - r[0])
-                targets.append(min(max(t, 0.0), self.max_time) * self._scale)
-                mix.append(lam)
-            lam *= decay
+        _, targets, mix = self._components(self._features(history), history.now)
         if not targets:
             return None
         mix = np.array(mix)
         mix /= mix.sum()
-        return np.array(targets), mix, np.log(mix)
+        return np.array(targets) * self._scale, mix, np.log(mix)  # scaled for _half_d2
 
     def _half_d2(self, params, particles):
         d = (particles[:, 2] * self._scale)[:, None] - params[0]  # (M, L)
         d *= d
         return d
-
-    def weight(self, params, particles):
-        """``ε_e + W_e`` per particle, (M,)."""
-        e = self._half_d2(params, particles)
-        np.negative(e, out=e)
-        w = np.exp(e, out=e).dot(params[1])
-        w += self.epsilon
-        return w
-
-    def log_weight(self, params, particles):
-        if self.epsilon > 0.0:
-            return np.log(self.weight(params, particles))
-        return _log_mixture(-self._half_d2(params, particles), params[2])

@@ -39,10 +39,23 @@ from intentsim.systems.prosthesis.scene import Scene
 OUTWARDS, PARALLEL, INWARDS, UNFITTED = 1, 0, -1, 2
 
 
-#: Columns of a per-instant feature row (see :func:`instant_features`).
+#: Columns of a per-instant feature row (see :func:`instant_features`): an index for a
+#: scalar, a slice for a vector. Cues that loop over :attr:`CurveFeatures.rows` index
+#: with these names, so the layout is written here only.
 FEATURE_COLUMNS = 15
-(_F_TIME, _F_POS, _F_FITTED, _F_VEL, _F_C1, _F_C1OK, _F_C2, _F_C2OK, _F_FILLED) = (
-    0, slice(1, 4), 4, slice(5, 8), slice(8, 10), 10, slice(11, 13), 13, 14)
+COL_TIME = 0  # t_i
+COL_POSITION = slice(1, 4)  # H_i
+COL_FITTED = 4  # 1.0 when T measurements up to instant i exist
+COL_VELOCITY = slice(5, 8)  # v_i
+COL_LINEAR_CROSSING = slice(8, 10)  # c_{1,i}
+COL_LINEAR_OK = 10
+COL_QUADRATIC_CROSSING = slice(11, 13)  # c_{2,i}
+COL_QUADRATIC_OK = 13
+COL_FILLED = 14
+#: Parts of the vectors above that the cues read on their own.
+COL_PROJECTION = slice(COL_POSITION.start, COL_POSITION.start + 2)  # (H_x, H_y), eq. 16
+COL_DEPTH = COL_POSITION.start + 2  # H_z: signed distance to Γ, > 0 in front of it
+COL_NORMAL_VELOCITY = COL_VELOCITY.start + 2  # v_z = v_i·n̂, < 0 inwards
 
 
 class CurveFeatures:
@@ -72,7 +85,7 @@ class CurveFeatures:
 
     @property
     def rows(self) -> list:
-        """The rows as lists of floats.
+        """The rows as lists of floats, indexed with the ``COL_*`` names of this module.
 
         Columns: ``[t_i, H(3), fitted, v(3), c1(2), c1_ok, c2(2), c2_ok, filled]``.
         """
@@ -83,42 +96,42 @@ class CurveFeatures:
     @property
     def times(self) -> np.ndarray:
         """(L,) seconds: when the hand was at ``positions[i]``."""
-        return self.array[:, _F_TIME]
+        return self.array[:, COL_TIME]
 
     @property
     def positions(self) -> np.ndarray:
         """(L, 3) H_i, the measured hand position."""
-        return self.array[:, _F_POS]
+        return self.array[:, COL_POSITION]
 
     @property
     def fitted(self) -> np.ndarray:
         """(L,) bool: T measurements up to instant i exist."""
-        return self.array[:, _F_FITTED] > 0.5
+        return self.array[:, COL_FITTED] > 0.5
 
     @property
     def velocities(self) -> np.ndarray:
         """(L, 3) v_i, the derivative of the 2nd-order fit at instant i (m/s)."""
-        return self.array[:, _F_VEL]
+        return self.array[:, COL_VELOCITY]
 
     @property
     def linear_crossing(self) -> np.ndarray:
         """(L, 2) c_{1,i} on Γ."""
-        return self.array[:, _F_C1]
+        return self.array[:, COL_LINEAR_CROSSING]
 
     @property
     def linear_ok(self) -> np.ndarray:
         """(L,) bool: the 1st-order fit meets Γ."""
-        return self.array[:, _F_C1OK] > 0.5
+        return self.array[:, COL_LINEAR_OK] > 0.5
 
     @property
     def quadratic_crossing(self) -> np.ndarray:
         """(L, 2) c_{2,i} on Γ."""
-        return self.array[:, _F_C2]
+        return self.array[:, COL_QUADRATIC_CROSSING]
 
     @property
     def quadratic_ok(self) -> np.ndarray:
         """(L,) bool: the 2nd-order fit enters Γ ahead of the hand (see instant_features)."""
-        return self.array[:, _F_C2OK] > 0.5
+        return self.array[:, COL_QUADRATIC_OK] > 0.5
 
     def regimes(self, threshold: float) -> np.ndarray:
         """s_i of eq. 12 (OUTWARDS/PARALLEL/INWARDS; UNFITTED where no fit exists)."""
@@ -271,9 +284,9 @@ def instant_features(times, points, fit_points: int) -> np.ndarray:
     n = len(times)
     if n == 0:
         return row
-    row[_F_TIME] = times[-1]
-    row[_F_POS] = points[-1]
-    row[_F_FILLED] = 1.0
+    row[COL_TIME] = times[-1]
+    row[COL_POSITION] = points[-1]
+    row[COL_FILLED] = 1.0
     if n < fit_points or fit_points < 3:
         return row
     tw = times[n - fit_points:]
@@ -283,16 +296,16 @@ def instant_features(times, points, fit_points: int) -> np.ndarray:
     lin = lin_proj @ pw  # (2, 3)
     quad = quad_proj @ pw  # (3, 3)
     velocity = quad[1] / span
-    row[_F_FITTED] = 1.0
-    row[_F_VEL] = velocity
+    row[COL_FITTED] = 1.0
+    row[COL_VELOCITY] = velocity
     ok, c1 = _line_crossing(lin)
     if ok:
-        row[_F_C1OK] = 1.0
-        row[_F_C1] = c1
+        row[COL_LINEAR_OK] = 1.0
+        row[COL_LINEAR_CROSSING] = c1
     ok, c2 = _parabola_crossing(quad, points[-1], velocity)
     if ok:
-        row[_F_C2OK] = 1.0
-        row[_F_C2] = c2
+        row[COL_QUADRATIC_OK] = 1.0
+        row[COL_QUADRATIC_CROSSING] = c2
     return row
 
 

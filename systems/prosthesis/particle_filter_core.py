@@ -6,7 +6,11 @@ measurement into the next state, and
 thin LeafSystem around it.
 
 State (eq. 1): each particle is ``x = [p_x, p_y, t_a]`` -- where the reach will
-cross Γ (Γ-frame metres) and the time left until it does (seconds).
+cross Γ (Γ-frame metres) and the time left until the hand arrives (seconds).
+"Arrives" is reaching the arrival surface ``arrival_depth`` behind Γ (default
+4.5 cm: the paper world's grasp point, the event the datasets' ``t_arrive``
+names); with ``arrival_depth = 0`` it is the paper's t_a, the time until the
+hand intercepts Γ.
 
 One time step, the paper's Algorithm 1 with the choices it leaves open:
 
@@ -19,12 +23,13 @@ One time step, the paper's Algorithm 1 with the choices it leaves open:
 - **Prediction** (eqs. 5-7): ``x ~ N(x_{t-1} + m_t, Σ)`` with diagonal
   ``Σ = diag(transition_std²)`` and ``m_t = x̄_{t-1} - x̄_{t-2}`` (eq. 6: the
   change of the particle mean over the previous step -- the newest one known
-  when step t starts), scaled by ``motion_gain`` (1 = the paper). The motion
-  term is one step's worth of motion, so it is added in the first of the N
-  iterations only; iterations 2..N refine the same time step and move the
-  particles by the noise alone. (Adding m_t in every iteration would move the
-  cloud N times as far as it moved last step and make the filter's own motion
-  term a runaway feedback.) After each prediction the particles are clipped
+  when step t starts; the first two steps are special, see
+  :meth:`IntentFilterCore._motion_term`), scaled by ``motion_gain`` (1 = the
+  paper). The motion term is one step's worth of motion, so it is added in the
+  first of the N iterations only; iterations 2..N refine the same time step and
+  move the particles by the noise alone. (Adding m_t in every iteration would
+  move the cloud N times as far as it moved last step and make the filter's own
+  motion term a runaway feedback.) After each prediction the particles are clipped
   to the prior box: the paper calls x_min and x_max the minimum and maximum of
   the system states, and without a bound a cloud that lost the targets (where
   the ε floor makes the weights flat) drifts on its own motion term for ever.
@@ -83,54 +88,11 @@ points each,
 kept in the state, so a step fits one new window, not Q+1; they equal a fresh
 computation from the kept measurements bit for bit.
 
-**Why this filter loses to a heading heuristic on its own scene** (issue 12).
-Paper-world protocol dataset (``intentsim dataset prosthesis``, seed 0, 160
-reaches), moving average of 10, first 25 frames excluded; accuracy on the 100 /
-75 / 50 % bases, all 160 reaches unless marked (0-7: training subjects):
-
-- The gap, by tenth of the reach (counted frames): PF 0.17 0.51 0.60 0.69 0.84
-  0.99 1.00 1.00 1.00 for tenths 2-10, heading (5 frames of the same moving
-  average) 0.58 0.64 0.65 0.76 0.90 1.00 1.00 1.00 0.96. The PF trails from 10 to
-  60 % of the reach and wins only in the last tenth: 0.858 /
-  0.862 / 0.958 against 0.887 / 0.890 / 0.969 (goal inference 0.874 / 0.876 /
-  0.958).
-- Per-cue ablation (a cue dropped from ``cues``): without W_b 0.825 / 0.829 /
-  0.910 (the last tenth falls from 1.00 to 0.72: W_b makes the end right and
-  nothing else); without W_e 0.859 / 0.863 / 0.958 (the item is unaffected; the
-  t_a nRMSE rises to 0.40); W_r alone 0.833 / 0.836 / 0.919. Until the hand is
-  in a region the decision is W_r's alone, so W_r is where the gap is.
-- The KL's saturation for distant items is real but harmless to the decision.
-  ``I_k`` normalised over the particles puts all its mass on the particles
-  nearest item k, however far they are, so D_k stops growing with distance at
-  about log M: median D 1.56 nats for the item 15 cm from the cloud, 4.53 for
-  the one 45 cm away, which keeps a 1.3 % probability (a non-saturating
-  kernel-mass divergence, as the plane-free filter's, gives it 1.7e-6). But the
-  argmin differs from that divergence's in 2.5 % of the frames, and the accuracy
-  not at all (0.858 with either; 0.859 taking the item nearest the cloud's
-  weighted mean): it distorts ``item_probabilities``, not ``predicted_item``.
-- Σ_r: 4 / 8 / 12 / 16 cm give 0.852 / 0.858 / 0.860 / 0.859 -- flat above 8 cm.
-- Not the cause either: M = 1000 (+0.004), N = 3 (-0.002), Σ 1 cm (-0.007) or
-  6 cm (0.000), no motion term (-0.001), θ = 0 (+0.002), ε_r 0.01 / 0.3
-  (-0.002), a 0.3 m prior margin (-0.011).
-- The first frames, i.e. the fit window, are the cause. T = 5 / 10 / 20 (paper)
-  give 0.859 / 0.881 / 0.858; T = 10 with Q = 2 0.883 / 0.885 / 0.979. A line or
-  parabola fitted to the last 20 moving-averaged positions (0.67 s of window
-  behind 0.15 s of filter lag) extends where the hand was heading half a second
-  earlier, and reaches bow sideways (±3 cm) and lift (3-10 cm): the extension
-  of a bowed path is biased until the bow straightens half-way, which is exactly
-  the stretch where the PF trails heading (whose 5-frame displacement lags
-  ~0.25 s). It is not only the tracker: on the dataset's ``true_position`` without a
-  prefilter the PF scores 0.909 / 0.910 / 0.991 against heading's 0.922 / 0.923
-  / 0.990, and with T = 10 / 5 0.933 / 0.934 / 0.998 and 0.946 / 0.947 / 0.999,
-  beating heading by 0.024; with tracker noise T = 5 is too noisy (above) and
-  T = 10 is the compromise.
-- The faithful defaults stay. ``models/prosthesis_pf_tuned.yaml`` is T = 10,
-  Q = 2 (chosen on subjects 0-7: 0.889 / 0.893 / 0.982 against the defaults'
-  0.867 / 0.872 / 0.967). Held-out subjects 8-9: 0.857 / 0.857 / 0.966 against
-  the defaults' 0.824 / 0.824 / 0.923 and heading's 0.854 / 0.854 / 0.951; all
-  160: 0.883 / 0.885 / 0.979, t_a nRMSE 0.165 / 0.162 (100 / 50 %; defaults
-  0.180 / 0.164). Tuned, the PF is level with heading on the 100 % basis and
-  ahead on the 50 % one.
+Defaults and tuning: :class:`ParticleFilterParams` says what each value is and
+on what it was chosen. The runs behind those choices, the diagnosis of why the
+faithful filter trails the heading baseline on its own scene, and the tuned
+configuration ``models/prosthesis_pf_tuned.yaml`` are in ``docs/pf_tuning.md``,
+each number beside the command that prints it (or dated, where none does).
 
 Plane: the filter needs Γ; a plane-free scene is refused at construction with
 :meth:`~intentsim.systems.prosthesis.scene.Scene.require_plane`'s SceneError (a
@@ -151,6 +113,7 @@ import numpy as np
 
 from intentsim.systems.prosthesis import resampling
 from intentsim.systems.prosthesis.intent_cues import (
+    ARRIVAL_DEPTH,
     ItemProximityCue,
     TimeToArriveCue,
     TrajectoryCue,
@@ -181,14 +144,12 @@ class ParticleFilterParams:
     the physics noted at each field, on synthetic reaches of the default scene
     (4 items 15 cm apart, hand starting ~0.4 m in front of Γ, 2-4.6 s reaches,
     30 Hz, tracker noise and dropouts, moving average of 10): straight and curved
-    minimum-jerk reaches, and half of the paper-protocol dataset of
-    ``intentsim dataset prosthesis`` (160 reaches, seed 0), checked on the other
-    half (100 % basis accuracy 0.82 -> 0.87, nRMSE of t_a 0.23 -> 0.22).
-    Re-tuned once more (Σ_r 4 -> 8 cm, t_a cap 5 -> 3.5 s) on subjects 0-4 of that
-    dataset and confirmed on subjects 5-9: 100 % accuracy 0.821 -> 0.834 and
-    0.879 -> 0.882, nRMSE 0.216 -> 0.180 and 0.218 -> 0.180 (all 160: 0.850 ->
-    0.858, 0.217 -> 0.180). T = 10 instead of 20 would gain more accuracy (0.874
-    on all 160) but T = 20 is the paper's and stays the default.
+    minimum-jerk reaches, and the paper-protocol dataset of
+    ``intentsim dataset prosthesis`` (160 reaches, seed 0), chosen on subjects
+    0-4 and confirmed on subjects 5-9. Σ_r and the t_a cap were chosen last that
+    way. T = 20 is the paper's and stays the default although T = 10 scores
+    better (``models/prosthesis_pf_tuned.yaml``, chosen on subjects 0-7). The runs
+    and the commands that redo them: ``docs/pf_tuning.md``.
     """
 
     #: M, number of particles. *paper*
@@ -206,17 +167,16 @@ class ParticleFilterParams:
     #: a few Σ_r / Σ_e (the ε floor of eq. 9), so the cloud must be able to follow
     #: the targets when they jump -- from the hand's projection to the extrapolated
     #: crossing when a reach starts (10-30 cm), from the t_a cap to ~2 s within a few
-    #: steps. With 1 cm / 0.05 s the cloud was stranded on synthetic reaches (t_a
-    #: lagging by seconds, accuracy -7 points); 3 cm / 0.2 s tracked best.
+    #: steps. 3 cm / 0.2 s chosen on the synthetic reaches (1 cm / 0.05 s strands
+    #: the cloud there).
     transition_std: list[float] = dataclasses.field(default_factory=lambda: [0.03, 0.03, 0.2])
     #: Scale of the motion term m_t in eq. 7 [-]; 1 is the paper, 0 switches it off.
     motion_gain: float = 1.0
     #: sqrt of diag Σ_r (eq. 13) [m, m]: the scatter of the curve extensions of a
     #: slow reach (several cm early on, when the hand is 0.3-0.4 m from Γ, and they
     #: jump from frame to frame with the noisy endpoint velocity), about half the
-    #: 15 cm between items. On the protocol dataset accuracy rose monotonically from
-    #: 2 to 8 cm on both halves (subjects 0-4: 0.813, 0.821, 0.834 for 2, 4, 8 cm;
-    #: subjects 5-9: 0.868, 0.879, 0.882).
+    #: 15 cm between items. 8 cm chosen over 2 and 4 cm on subjects 0-4 of the
+    #: protocol dataset, confirmed on 5-9.
     trajectory_std: list[float] = dataclasses.field(default_factory=lambda: [0.08, 0.08])
     #: ε_r (eq. 9) for W_r [-], relative to the kernel peak 1.
     trajectory_epsilon: float = 0.05
@@ -229,22 +189,20 @@ class ParticleFilterParams:
     proximity_epsilon: float = 0.05
     #: sqrt Σ_e (eq. 20) [s]: a fraction of a second against 2-4 s reaches; the
     #: constant-velocity estimate H_z / |v_z| is itself off by ~0.3-0.5 s while the
-    #: hand accelerates or brakes. 0.4 s beat 0.25 s.
+    #: hand accelerates or brakes. 0.4 s chosen over 0.25 s on the synthetic reaches.
     time_to_arrive_std: float = 0.4
     #: ε_e (eq. 9) for W_e [-].
     time_to_arrive_epsilon: float = 0.05
     #: Depth behind Γ of the surface "arrival" is measured at [m]; 0 = Γ (eq. 1).
-    #: The default names the event the ground truth names: the paper world's hand
-    #: arrives at its grasp point, 4.5 cm behind Γ (items 8 cm behind, grasped 3.5 cm
-    #: in front of their centre), and the datasets' t_arrive is that arrival. With 0
-    #: the filter estimated the time to Γ and was scored against the later arrival
-    #: (t_a nRMSE 0.180 / 0.180 / 0.164 then, 0.166 / 0.165 / 0.124 now; accuracy
-    #: moves by at most 0.001 through W_e).
-    #: Set it to your own scene's grasp depth (0 to estimate the crossing of Γ).
-    arrival_depth: float = 0.045
+    #: The default (:data:`~intentsim.systems.prosthesis.intent_cues.ARRIVAL_DEPTH`,
+    #: :class:`TimeToArriveCue`'s too) names the event the ground truth names: the
+    #: paper world's hand arrives at its grasp point, 4.5 cm behind Γ, and the
+    #: datasets' t_arrive is that arrival. Set it to your own scene's grasp depth
+    #: (0 to estimate the crossing of Γ).
+    arrival_depth: float = ARRIVAL_DEPTH
     #: sqrt of diag Σ_k of the item Gaussians I_k (eq. 10) [m, m]: about the width
-    #: of a converged cloud (Σ, Σ_r above), a third of the item spacing; 5 cm beat
-    #: 2, 3, 4 and 7 cm.
+    #: of a converged cloud (Σ, Σ_r above), a third of the item spacing; 5 cm chosen
+    #: over 2, 3, 4 and 7 cm on the synthetic reaches.
     item_std: list[float] = dataclasses.field(default_factory=lambda: [0.05, 0.05])
     #: Temperature of softmax(-D_KL) for item_probabilities [nats].
     probability_temperature: float = 1.0
@@ -255,9 +213,9 @@ class ParticleFilterParams:
     #: estimate of eq. 19 is many seconds (|v·n̂| is small) and runs into this cap,
     #: so the cap is the early t_a estimate: it should be a plausible *long* time
     #: left, not the longest conceivable one. Slow 40 cm reaches take 2-4.6 s and
-    #: the first T+Q = 25 frames (0.8 s) are never scored; 3.5 s cut the t_a nRMSE
-    #: (100 %) from 0.216 to 0.180 on subjects 0-4 and 0.218 to 0.180 on 5-9
-    #: (4 s: 0.192, 0.193; 5 s was the old default). Raise it for slower motions.
+    #: the first T+Q = 25 frames (0.8 s) are never scored; 3.5 s chosen over 4 and
+    #: 5 s (the old default) by the t_a nRMSE on subjects 0-4, confirmed on 5-9.
+    #: Raise it for slower motions.
     max_time_to_arrive: float = 3.5
     #: x_min [p_x, p_y, t_a] overriding the default box; [] = derived from the scene.
     state_min: list[float] = dataclasses.field(default_factory=list)
@@ -374,9 +332,19 @@ class FilterState:
 
     def measurement_history(self, now: float, inputs: Mapping | None = None):
         """The kept valid measurements as a :class:`MeasurementHistory`."""
-        n = min(self.received, self.history.shape[0])
-        rows = self.history[self.history.shape[0] - n:]
+        rows = _kept_rows(self.history, self.received)
         return MeasurementHistory(rows[:, 0], rows[:, 1:4], now, inputs)
+
+
+def _kept_rows(history: np.ndarray, received: int) -> np.ndarray:
+    """The rows of ``history`` (H, 5) that hold measurements, oldest first (a view)."""
+    return history[history.shape[0] - min(received, history.shape[0]):]
+
+
+def _usable(time: float, z: np.ndarray, valid) -> bool:
+    """Whether a step can take ``z``: flagged valid, 3 finite coordinates, a finite time."""
+    ok = bool(valid) and z.shape == (3,) and math.isfinite(time)
+    return ok and math.isfinite(z[0]) and math.isfinite(z[1]) and math.isfinite(z[2])
 
 
 def item_divergences(points, weights, item_means, item_std) -> np.ndarray:
@@ -474,8 +442,8 @@ class IntentFilterCore:
             weights=weights,
             history=np.zeros((self.history_length, _HISTORY_COLUMNS)),
             features=np.zeros((self.params.mixture_instants + 1, FEATURE_COLUMNS)),
-            previous_mean=mean,
-            motion=np.zeros(3),
+            previous_mean=mean,  # x̄_0, the prior's mean (see _motion_term)
+            motion=np.zeros(3),  # step 1 predicts without a motion term
             item_probabilities=self._uniform_probabilities.copy(),
             item_divergences=div,
             predicted_item=-1,
@@ -495,81 +463,30 @@ class IntentFilterCore:
         measurement update. ``inputs`` are the extra cue inputs (port name ->
         array, or None when unconnected). ``state`` is not modified.
         """
-        z = np.asarray(measurement, dtype=float).reshape(-1)
-        ok = bool(valid) and z.shape == (3,) and math.isfinite(time)
-        ok = ok and math.isfinite(z[0]) and math.isfinite(z[1]) and math.isfinite(z[2])
         rng = step_generator(state.seed, state.step)
-        std, lo, hi = self._std, self.box_min, self.box_max
-        if ok:
-            p = self.params
-            hist = np.empty_like(state.history)
-            hist[:-1] = state.history[1:]
-            h = self.scene.to_plane(z)
-            hist[-1] = (time, h[0], h[1], h[2], 1.0)
-            received = state.received + 1
-            n = min(received, hist.shape[0])
-            times, points = hist[hist.shape[0] - n:, 0], hist[hist.shape[0] - n:, 1:4]
-            features = np.empty_like(state.features)
-            features[1:] = state.features[:-1]
-            features[0] = instant_features(times, points, p.fit_points)
-            history = MeasurementHistory(times, points, time, inputs)
-            history.seed_curve_features(
-                p.fit_points, p.mixture_instants + 1,
-                CurveFeatures.from_rows(features[: min(received, features.shape[0])]),
-            )
-            active = []
-            for cue in self.cues:
-                cue_params = cue.prepare(history, self.scene)
-                if cue_params is not None:
-                    active.append((cue, cue_params))
-            linear = all(hasattr(cue, "weight") for cue, _ in active)
-            n_iter = p.iterations
-            noise = rng.standard_normal((n_iter, self.num_particles, 3))
-            noise *= std
-            noise[0] += state.motion
-            offsets = rng.random(n_iter)
-            x, w, total = state.particles, state.weights, 1.0
-            ramp = self._ramp
-            for k in range(n_iter):
-                x = x.take(resampling.systematic_indices(w, total, offsets[k], ramp), axis=0)
-                x += noise[k]
-                np.maximum(x, lo, out=x)
-                np.minimum(x, hi, out=x)
-                w, total = self._weigh(active, linear, x)
-            weights = w / total
-            particles = x
+        z = np.asarray(measurement, dtype=float).reshape(-1)
+        if _usable(time, z, valid):
+            history, features, received = self._push_history(state, time, z)
+            active = self._prepare_cues(history, features, received, time, inputs)
+            particles, weights = self._iterate(state, active, rng)
             skipped = state.skipped
         else:
-            hist, features, received = state.history.copy(), state.features.copy(), state.received
-            noise = rng.standard_normal((self.num_particles, 3))
-            noise *= std
-            noise += state.motion
-            particles = state.particles + noise
-            np.maximum(particles, lo, out=particles)
-            np.minimum(particles, hi, out=particles)
-            weights = state.weights.copy()
+            history, features, received = (state.history.copy(), state.features.copy(),
+                                           state.received)
+            particles, weights = self._coast(state, rng)
             skipped = state.skipped + 1
         mean = weights @ particles
-        div = item_divergences(particles[:, :2], weights, self._item_means, self._item_std)
-        if state.step + 1 >= self.warmup and received > 0:
-            probabilities = probabilities_from_divergences(
-                div, self.params.probability_temperature)
-            best = np.sort(div)[:2]
-            # A tie (a degenerate cloud, e.g. M = 1 far from every item) names no item.
-            tied = best[1] - best[0] <= 1e-12 * max(1.0, abs(best[0]))
-            predicted = -1 if tied else int(np.argmin(div))
-        else:
-            probabilities = self._uniform_probabilities.copy()
-            predicted = -1
+        divergences, probabilities, predicted = self._classify(
+            particles, weights, state.step + 1, received)
         return FilterState(
             particles=particles,
             weights=weights,
-            history=hist,
+            history=history,
             features=features,
             previous_mean=mean,
-            motion=self.params.motion_gain * (mean - state.previous_mean),
+            motion=self._motion_term(mean, state.previous_mean),
             item_probabilities=probabilities,
-            item_divergences=div,
+            item_divergences=divergences,
             predicted_item=predicted,
             time_to_arrive=max(0.0, float(mean[2])),
             seed=state.seed,
@@ -577,6 +494,108 @@ class IntentFilterCore:
             received=received,
             skipped=skipped,
         )
+
+    def _push_history(self, state: FilterState, time: float, z: np.ndarray):
+        """(history, feature cache, received) with the valid measurement ``z`` added.
+
+        The oldest history row drops out and ``z`` (scene frame) enters in the Γ
+        frame; the cached curve features shift by one instant and only the
+        newest instant is fitted.
+        """
+        history = np.empty_like(state.history)
+        history[:-1] = state.history[1:]
+        h = self.scene.to_plane(z)
+        history[-1] = (time, h[0], h[1], h[2], 1.0)
+        received = state.received + 1
+        kept = _kept_rows(history, received)
+        features = np.empty_like(state.features)
+        features[1:] = state.features[:-1]
+        features[0] = instant_features(kept[:, 0], kept[:, 1:4], self.params.fit_points)
+        return history, features, received
+
+    def _prepare_cues(self, history, features, received, time, inputs) -> list:
+        """``(cue, cue_params)`` of the cues that have something to say this step."""
+        p = self.params
+        kept = _kept_rows(history, received)
+        view = MeasurementHistory(kept[:, 0], kept[:, 1:4], time, inputs)
+        view.seed_curve_features(
+            p.fit_points, p.mixture_instants + 1,
+            CurveFeatures.from_rows(features[: min(received, features.shape[0])]),
+        )
+        active = []
+        for cue in self.cues:
+            cue_params = cue.prepare(view, self.scene)
+            if cue_params is not None:
+                active.append((cue, cue_params))
+        return active
+
+    def _iterate(self, state: FilterState, active, rng) -> tuple[np.ndarray, np.ndarray]:
+        """(particles, normalised weights) after the N resample-predict-weight iterations.
+
+        The motion term enters the first prediction only (one step's motion, see
+        the module docstring); all noise is drawn before the offsets, in one call
+        each (the draws define the seeded stream).
+        """
+        linear = all(hasattr(cue, "weight") for cue, _ in active)
+        n_iter = self.params.iterations
+        noise = rng.standard_normal((n_iter, self.num_particles, 3))
+        noise *= self._std
+        noise[0] += state.motion
+        offsets = rng.random(n_iter)
+        x, w, total = state.particles, state.weights, 1.0
+        for k in range(n_iter):
+            x = x.take(resampling.systematic_indices(w, total, offsets[k], self._ramp), axis=0)
+            x += noise[k]
+            self._clip_to_box(x)
+            w, total = self._weigh(active, linear, x)
+        return x, w / total
+
+    def _coast(self, state: FilterState, rng) -> tuple[np.ndarray, np.ndarray]:
+        """(particles, weights) of a prediction-only step (an invalid measurement).
+
+        One draw of eq. 5 with the motion term; no resampling and the weights stay.
+        """
+        noise = rng.standard_normal((self.num_particles, 3))
+        noise *= self._std
+        noise += state.motion
+        particles = state.particles + noise
+        self._clip_to_box(particles)
+        return particles, state.weights.copy()
+
+    def _clip_to_box(self, x: np.ndarray) -> None:
+        """Clip particles ``x`` (M, 3) to the prior box, in place."""
+        np.maximum(x, self.box_min, out=x)
+        np.minimum(x, self.box_max, out=x)
+
+    def _classify(self, particles, weights, steps: int, received: int):
+        """(D (K,), item_probabilities (K,), predicted_item) of the weighted particles.
+
+        Eqs. 10-11; undecided (uniform probabilities, -1) during the warm-up of
+        ``steps`` < T+Q steps or before any valid measurement.
+        """
+        divergences = item_divergences(particles[:, :2], weights, self._item_means,
+                                       self._item_std)
+        if steps < self.warmup or received == 0:
+            return divergences, self._uniform_probabilities.copy(), -1
+        probabilities = probabilities_from_divergences(
+            divergences, self.params.probability_temperature)
+        best = np.sort(divergences)[:2]
+        # A tie (a degenerate cloud, e.g. M = 1 far from every item) names no item.
+        tied = best[1] - best[0] <= 1e-12 * max(1.0, abs(best[0]))
+        return divergences, probabilities, -1 if tied else int(np.argmin(divergences))
+
+    def _motion_term(self, mean: np.ndarray, previous_mean: np.ndarray) -> np.ndarray:
+        """m for the next step's prediction: ``motion_gain · (x̄_t - x̄_{t-1})`` (eq. 6).
+
+        The first two steps are special. Step 1 predicts with m = 0 (the initial
+        state's: there is no x̄_{-1}). The m it hands to step 2 is x̄_1 - x̄_0, where
+        x̄_0 is the mean of the uniform prior (eq. 4): the collapse of the prior
+        onto the first step's weights, not motion of the hand (one measurement
+        has none), and step 2's first prediction moves every particle by it.
+        Kept: it is eq. 6 with the paper's P_0, and the defaults were chosen with
+        it. From step 3 on, m is the change between two posterior means.
+        """
+        return self.params.motion_gain * (mean - previous_mean)
 
     @staticmethod
     def _linear_product(active, x):
