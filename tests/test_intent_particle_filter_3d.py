@@ -81,7 +81,7 @@ def test_ports_follow_the_estimator_contract(surround):
         for j in range(pf.num_output_ports()):
             assert not pf.HasDirectFeedthrough(i, j)
     p = pf.core.params
-    assert pf.warmup_frames == p.fit_points + p.mixture_instants
+    assert pf.warmup_frames == p.warmup == p.fit_points == 5  # the first path fit decides
 
 
 def test_default_context_is_undecided_with_particles_in_the_prior_box(surround):
@@ -124,7 +124,7 @@ def test_reaches_in_every_direction_end_on_the_right_object(surround, item, what
     np.testing.assert_allclose(out["particle_weights"].sum(axis=1), 1.0)
     np.testing.assert_allclose(out["item_probabilities"].sum(axis=1), 1.0)
     # On a clean reach it decides at its warm-up (row warmup - 1 holds the estimate after
-    # T+Q frames) and from then on, with a time to arrive: well above zero there (the
+    # T frames, its first path fit) and from then on, with a time to arrive: well above zero there (the
     # hand is ~0.9 s away), near zero at the end.
     t, z = reach(goal)
     _, clean = run_forced(IntentParticleFilter3D(surround), t, z)

@@ -209,17 +209,40 @@ def test_prior_box_is_the_objects_extent_and_clips_the_particles(surround):
         assert state.weights.sum() == pytest.approx(1.0)
 
 
-def test_a_reach_toward_the_body_is_decided_right_and_warms_up_for_t_plus_q(surround):
+def test_a_reach_toward_the_body_is_decided_right_and_warms_up_for_t(surround):
     core = Filter3DCore(surround)
     t, z = minimum_jerk([0, 0.04, 0], surround.item_positions[4] + [0.03, 0, -0.02])
     states = run(core, t, z)
     predicted = [s.predicted_item for s in states]
-    warmup = core.params.fit_points + core.params.mixture_instants
-    assert core.warmup == warmup and all(p == -1 for p in predicted[:warmup - 1])
-    assert predicted[warmup - 1] >= 0
+    warmup = core.params.fit_points  # the first frame with a path fit, not T + Q
+    assert core.warmup == core.params.warmup == warmup == 5
+    assert all(p == -1 for p in predicted[:warmup - 1])
+    assert all(np.allclose(s.item_probabilities, 1 / 6) for s in states[:warmup - 1])
+    # decided from frame T on (row T - 1), every frame, with a time to arrive
+    assert all(p >= 0 for p in predicted[warmup - 1:])
+    assert all(math.isfinite(s.time_to_arrive) and s.time_to_arrive >= 0.0
+               for s in states[warmup - 1:])
     assert all(p == 4 for p in predicted[len(t) // 2:])
     assert states[-1].item_probabilities[4] > 0.9
     assert states[-1].time_to_arrive < 0.15
+
+
+@pytest.mark.parametrize("item", [0, 1, 3, 5])
+def test_every_direction_is_decided_from_frame_t_with_an_arrival_time_in_flight(surround,
+                                                                                item):
+    # a clean minimum-jerk reach of 1.2 s from rest: decided (>= 0) from frame T, every frame
+    # on; t_a >= 0 throughout, far from 0 while the hand is ~1 s away (a noise-free start
+    # is no braking hand), near 0 at the end; the right object over the second half
+    core = Filter3DCore(surround)
+    t, z = minimum_jerk([0, 0.04, 0], surround.item_positions[item])
+    states = run(core, t, z)
+    warmup = core.params.fit_points
+    predicted = np.array([s.predicted_item for s in states])
+    tta = np.array([s.time_to_arrive for s in states])
+    assert np.all(predicted[:warmup - 1] == -1) and np.all(predicted[warmup - 1:] >= 0)
+    assert np.all(tta >= 0.0) and np.all(np.isfinite(tta))
+    assert tta[warmup - 1] > 0.5 and tta[-1] < 0.2
+    assert np.mean(predicted[len(t) // 2:] == item) >= 0.9
 
 
 def test_same_seed_same_states_other_seed_other_particles(surround):
@@ -258,6 +281,8 @@ def test_bad_parameters_name_the_field(surround):
         Filter3DCore(surround, ParticleFilter3DParams(path_order=3))
     with pytest.raises(ValueError, match="hold_evidence"):
         Filter3DCore(surround, ParticleFilter3DParams(hold_evidence=2))
+    with pytest.raises(ValueError, match="speed_noise"):
+        Filter3DCore(surround, ParticleFilter3DParams(speed_noise=-0.01))
     with pytest.raises(ValueError, match="transition_std"):
         Filter3DCore(surround, ParticleFilter3DParams(transition_std=[0.1, 0.1, 0.1]))
     with pytest.raises(ValueError, match="empty prior box"):

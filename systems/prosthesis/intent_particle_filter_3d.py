@@ -40,8 +40,8 @@ class IntentParticleFilter3D(ParticleFilterSystem):
     - ``item_probabilities`` (K): softmax of −D_k, the divergences of the 3D
       object kernels from the particle posterior; uniform until the first
       decision;
-    - ``predicted_item`` (1): argmin_k D_k; −1 until T+Q updates have run
-      (:attr:`warmup_frames`), on ties and on a degenerate particle set;
+    - ``predicted_item`` (1): argmin_k D_k; −1 until T updates have run (its first
+      path fit; :attr:`warmup_frames`), on ties and on a degenerate particle set;
     - ``time_to_arrive`` (1): the particles' weighted mean t_a, seconds, >= 0;
     - ``particles`` (3M): each particle's goal point [g_x, g_y, g_z], scene
       frame, flattened row-major (for Meshcat);

@@ -19,13 +19,16 @@ generalises its state and cues:
 - **Cues** (:mod:`~intentsim.systems.prosthesis.intent_cues_3d`, with the
   equations): W_r, the closest approach of the extrapolated path of each of the
   last Q+1 instants to the particle's goal, with a kernel that widens with the
-  range and tolerates vertical misses more (hands lift); W_b, proximity of the
-  goal to the object whose region R_k holds the hand (replacing W_r there,
-  eq. 17); W_e, the time the path needs to reach that closest approach, at the
-  current speed and along-path (de)celeration; and a fourth, W_g, the
-  goal-directed progress of the whole reach so far (Dragan and Srinivasa's goal
-  likelihood; eq. 8 takes any number of cues). Weights are ``Π (ε_i + w_i)``
-  (eq. 9).
+  range and tolerates vertical misses more where the path passes above the goal
+  (hands lift); W_b, proximity of the goal to the object whose region R_k holds
+  the hand (replacing W_r there, eq. 17); W_e, the time the path needs to reach
+  that closest approach, at the current speed and along-path (de)celeration; and
+  a fourth, W_g, the goal-directed progress of the whole reach so far (Dragan and
+  Srinivasa's goal likelihood; eq. 8 takes any number of cues). Weights are
+  ``Π (ε_i + w_i)`` (eq. 9). In W_r and W_e each instant i counts by its *evidence*
+  ``r_i = |u_i|² / (|u_i|² + 3 σ_u,i² + σ_v²)``, the share of its fitted speed
+  that is not noise: it keeps the weight ``ω_i r_i`` of eq. 14's mixture for its
+  kernel and gives the rest to a flat component (``speed_noise``).
 - **Algorithm 1** as the paper filter runs it (see that module for the argued
   choices, all kept): the uniform prior (eq. 4) drawn once, on the objects'
   bounding box grown by ``prior_margin`` (in 3D) and ``t_a`` in
@@ -44,35 +47,37 @@ generalises its state and cues:
   ``predicted_item = argmin D``, −1 while undecided, on ties (best two within
   :data:`TIE_TOLERANCE` nats) and on a degenerate particle set (no finite
   divergence); ``item_probabilities = softmax(-D / temperature)``.
-- **Warm-up**: −1 and uniform probabilities until ``T + Q`` time steps have run
-  (the paper's rule: the first step whose mixtures can be complete) and a
-  measurement has arrived: T = 5, Q = 4 give 9 frames (0.3 s at 30 Hz), a third
-  of the shortest 27-frame reach. ``time_to_arrive`` is the weighted mean t_a.
+- **Warm-up**: −1 and uniform probabilities until ``T`` time steps have run and a
+  measurement has arrived: T = 5 frames (0.17 s at 30 Hz), the first step with a
+  path fit. ``time_to_arrive`` is the weighted mean t_a (from the first step on).
+  The paper's rule is ``T + Q`` (9 frames here), the first step whose mixtures
+  can be complete; a prosthesis that must act scores an undecided frame as a wrong
+  one, and on the surround world's short reaches (29 frames) those 9 frames are
+  30 % of the reach. Between T and T + Q the mixtures hold the instants fitted so
+  far, eq. 14's weights renormalised over them (an incomplete mixture is still a
+  mixture over the evidence there is). What the paper's wait guarded against is
+  answering on too little motion, and that is what the evidence weight r_i
+  handles wherever it occurs: right after onset the fitted "motion" is a few mm
+  of the tracker's drifting error and 3 frames of its latency, and counted in
+  full it set t_a from noise (a noise-speed ray reaches every goal ahead at the
+  end of its horizon, a goal behind it has target 0): the cloud's t_a fell from
+  ~1.2 s to ~0.1 s within 3 frames of a hand still ~0.9 s from its object, and
+  t_a moves back by ~0.16 s a step at most. W_e's travel distance is no longer
+  capped by W_r's horizon for the same reason. Why not before T: there is no
+  fit, only W_g of a displacement below the tracker's noise. Fits on fewer
+  points (a line through the 3-4 frames there are) were tried on the surround
+  training subjects: no accuracy gained from frame 5 on, t_a nRMSE 0.29 -> 0.40
+  (their speeds are noise); a lower T costs late accuracy (see ``fit_points``).
+  So T = 5 stays, and with it the first answer at frame 5.
 
-Measured (``intentsim evaluate prosthesis --estimator pf3d``, seed-0 protocol
-datasets; parameters chosen on subjects 0-7, see :class:`ParticleFilter3DParams`;
-``--cv subject`` changes nothing for an untrained method). Accuracy on the 100 /
-75 / 50 % bases, t_a nRMSE 100 / 50 %:
-
-- surround world (180 reaches, first 9 frames excluded): pf3d 0.935 / 0.944 /
-  0.989, nRMSE 0.217 / 0.137 (held-out subjects 8-9: 0.936 / 0.941 / 0.987,
-  0.213 / 0.141); goal inference 0.930 / 0.937 / 0.990 (0.350 / 0.207); heading
-  0.912 / 0.922 / 0.982 (3.08 / 0.183); nearest 0.749 / 0.760 / 0.937;
-- paper world (160 reaches, the paper's 25 frames excluded): pf3d 0.888 / 0.891 /
-  0.976, 0.232 / 0.148 (8-9: 0.852 / 0.852 / 0.952); heading 0.887 / 0.890 /
-  0.969; goal inference 0.874 / 0.876 / 0.958; the paper's PF 0.858 / 0.862 /
-  0.958; nearest 0.714 / 0.717 / 0.870.
-
-Where it falls short: on the surround world pf3d ties goal inference (+0.005 /
-+0.007 / -0.001) instead of beating it clearly, and beats heading by 0.023 /
-0.022 / 0.007 instead of 0.03 (on the 50 % basis 0.03 over heading's 0.982 is
-out of reach). The errors left are the first frames (accuracy 0.54 at frame 9,
-0.85 at frame 14, for goal inference alike: 0.2 s after onset with 0.1 s of
-tracker latency the hand has moved 1-2 cm) and lifted reaches toward the front
-objects read as the shelf jar; frames 9-21 that pf3d gets wrong, goal inference
-gets wrong too nearly 3 times in 4, so fusing its cue (W_g) gained only ~0.005. On the
-paper world pf3d ties heading (+0.001 on 100 %): raw 4-6 mm white tracker noise
-on 5-point fits is as limiting as the moving average's lag was.
+Measured results are in the README, beside the command that prints them
+(``intentsim evaluate prosthesis --estimator pf3d``). The errors left are the
+first frames after onset (with 0.1 s of tracker latency the measured hand has
+moved 1-2 cm by frame 9, for the baselines alike: early answers are little
+better than the item prior) and lifted reaches toward the front objects read as
+the shelf jar (fewer since the vertical tolerance is one-sided). The t_a of the
+first half of a reach comes out early: a hand still accelerating is extrapolated
+at its current acceleration.
 
 Randomness: each step draws from ``Generator(PCG64([seed, step]))``, a function
 of the seed and step counter held in the state, as in the paper filter.
@@ -109,7 +114,11 @@ class ParticleFilter3DParams:
     scored on its own protocol (first 25 frames excluded) and the surround world
     from frame 8 and 10; subjects 8-9 were looked at only for the final report.
     Where a comparison did not separate two values (differences within ~0.005,
-    the size of seed effects), the argued value was kept.
+    the size of seed effects), the argued value was kept. The warm-up of T frames,
+    ``speed_noise`` and the one-sided ``vertical_tolerance`` were chosen later the
+    same way, on the same subjects 0-7, with the surround world scored from frame 5
+    (``--warmup 5``) as the mean over filter seeds 0, 1, 2 and the paper world from
+    frame 25 as the check that nothing was lost there.
     """
 
     #: M, number of particles. *paper* (M = 300, N = 3 and 200 x 5, at about the same
@@ -137,8 +146,9 @@ class ParticleFilter3DParams:
     #: Shrink W_e's along-path acceleration a by its standard error σ_a from the fit's
     #: residuals, a·a²/(a² + σ_a²) (1), or use it as fitted (0).
     shrink_acceleration: int = 1
-    #: Q, past instants in the mixtures (instants t-Q ... t) [frames]. With T = 5 the
-    #: first decision is at frame T + Q = 9 (0.3 s, a quarter of a typical reach).
+    #: Q, past instants in the mixtures (instants t-Q ... t) [frames]. The mixtures
+    #: fill up over the first Q fitted frames (T ... T + Q - 1), their weights
+    #: renormalised over the instants fitted so far; the filter decides from frame T.
     mixture_instants: int = 4
     #: Order of the extrapolated path of W_r: 1 (line: a ray from the fitted
     #: position) or 2 (parabola, cut where it stops advancing). The parabola's
@@ -165,9 +175,15 @@ class ParticleFilter3DParams:
     trajectory_angle_std: float = 0.25
     #: ε_r (eq. 9) for W_r [-].
     trajectory_epsilon: float = 0.05
-    #: Vertical (scene y) width of the W_r kernel over its horizontal width [-]:
-    #: hands lift off the table mid-reach, so early rays point up (towards shelves).
-    #: 2 scored +0.001..0.005 over 1 on both worlds.
+    #: Vertical (scene y) width of the W_r kernel over its horizontal width, on the side
+    #: where the path passes *above* the goal [-]: hands lift off the table mid-reach,
+    #: so early rays point up, over the object; a path that passes below its goal has
+    #: no such excuse and its vertical miss counts in full (ρ > 1; one-sided, see
+    #: :class:`~intentsim.systems.prosthesis.intent_cues_3d.PathSet`). The symmetric
+    #: ρ = 2 scored +0.001..0.005 over 1 on both worlds; one-sided added +0.003 / +0.004
+    #: / +0.001 on the surround training subjects from frame 5 (fewer lifted reaches to
+    #: the front objects read as the shelf jar), nothing on the paper world's; ρ = 3
+    #: one-sided scored the same as 2.
     vertical_tolerance: float = 2.0
     #: β_g of W_g, the goal-directed progress of the whole reach so far (a fourth cue,
     #: Dragan and Srinivasa's goal likelihood; the paper's eq. 8 takes any number)
@@ -179,7 +195,21 @@ class ParticleFilter3DParams:
     #: θ: an instant whose fitted speed is below this carries no direction [m/s]
     #: (the "parallel" regime of eq. 12 without a plane).
     speed_threshold: float = 0.03
-    #: How far ahead a path is extrapolated at most [s].
+    #: σ_v, the floor of the speed noise in each instant's evidence
+    #: ``r_i = |u_i|² / (|u_i|² + 3 σ_u,i² + σ_v²)`` [m/s] (σ_u,i the line fit's standard
+    #: error): W_r and W_e give instant i the mixture weight ``ω_i r_i`` and the rest a
+    #: flat component, so a hand that has barely moved (the first frames after onset:
+    #: 3 frames of tracker latency, a few mm of motion in the surround world's
+    #: drifting 1 cm error) neither points the goals nor sets t_a. Surround training
+    #: subjects, scored from frame 5 (3 filter seeds): σ_v = 0 / 0.02 / 0.03 / 0.04 /
+    #: 0.06 gave t_a nRMSE 0.287 / 0.281 / 0.274 / 0.270 / 0.252 (100 %) at accuracy
+    #: 0.856 / 0.854 / 0.855 / 0.853 / 0.853 (100 %) and 0.944 / 0.944 / 0.943 / 0.942
+    #: / 0.941 (75 %); unweighted: 0.295, 0.855, 0.944. 0.03, the largest σ_v within
+    #: 0.001 of the unweighted filter's accuracy on every basis, is also θ. Paper
+    #: world (from frame 25, 4 seeds): within 0.003 of the unweighted on every basis.
+    speed_noise: float = 0.03
+    #: How far ahead W_r extrapolates a path at most [s] (W_e's travel distance along a
+    #: ray is not capped by it).
     horizon: float = 3.0
     #: C_b (eq. 18) [1/m²]: W_b halves at 1/sqrt(C_b) = 3 cm from the object.
     proximity_gain: float = 1111.0
@@ -233,6 +263,8 @@ class ParticleFilter3DParams:
             need(isinstance(v, int) and not isinstance(v, bool) and v in allowed, field,
                  f"must be one of {allowed}")
         need(number(self.decay) and 0 < self.decay <= 1, "decay", "(λ0) must be in (0, 1]")
+        need(number(self.speed_noise) and self.speed_noise >= 0, "speed_noise",
+             "(σ_v) must be >= 0")
         v = self.transition_std
         need(isinstance(v, (list, tuple)) and len(v) == 4
              and all(number(e) and e >= 0 for e in v), "transition_std",
@@ -256,8 +288,8 @@ class ParticleFilter3DParams:
 
     @property
     def warmup(self) -> int:
-        """Time steps before the first decision: T + Q."""
-        return self.fit_points + self.mixture_instants
+        """Time steps before the first decision: T, the first with a path fit."""
+        return self.fit_points
 
 
 @dataclasses.dataclass
@@ -371,7 +403,7 @@ class Filter3DCore:
         path_set = cues.moving_paths(paths, now, order=p.path_order,
                                      speed_threshold=p.speed_threshold, decay=p.decay,
                                      horizon=p.horizon, shrink=bool(p.shrink_acceleration),
-                                     metric=self._metric)
+                                     metric=self._metric, speed_noise=p.speed_noise)
         if start is None:
             start = hand
         anchors = np.column_stack([hand, start])  # (3, 2): g @ anchors = [g·H, g·S]
@@ -399,14 +431,16 @@ class Filter3DCore:
             w = cues.proximity_weight(x, self.items[region], p.proximity_gain,
                                       p.proximity_epsilon)
         if path_set is not None:
+            # W_e's travel distance: to the closest approach on the ray, not capped by
+            # W_r's horizon (a slow hand's ray would reach no goal within it)
             if region < 0:
-                geometry = path_set.geometry(x)
-                tau = geometry[0]
+                geometry = path_set.geometry(x, free=True)
+                tau = geometry[3]
                 wr = cues.trajectory_weight(path_set, geometry, p.trajectory_std,
                                             p.trajectory_angle_std, p.trajectory_epsilon)
                 w = wr if w is None else w * wr
             else:
-                tau = path_set.closest_times(x)
+                tau = path_set.closest_times(x, horizon=False)
             targets = cues.arrival_targets(path_set, tau, x, hand, p.arrival_radius,
                                            p.max_time_to_arrive, p.arrival_order == 2,
                                            hand_distance2=d2[:, 0])

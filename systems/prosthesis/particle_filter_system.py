@@ -82,8 +82,9 @@ class ParticleFilterSystem(LeafSystem):
 
     @property
     def warmup_frames(self) -> int:
-        """T + Q, the frames the paper's protocol excludes: ``predicted_item`` is −1 on the
-        first T + Q − 1 frames and decided from the T+Q-th on (it needs T + Q samples)."""
+        """Frames before the first decision (the core's ``warmup``): the paper PF's T + Q,
+        the frames its protocol excludes (it needs T + Q samples: ``predicted_item`` is −1
+        on the first T + Q − 1 frames); pf3d's T, its first path fit."""
         return int(self._core.warmup)
 
     def set_seed(self, context, seed: int | RandomGenerator) -> None:
