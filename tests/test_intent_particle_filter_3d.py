@@ -124,8 +124,8 @@ def test_reaches_in_every_direction_end_on_the_right_object(surround, item, what
     np.testing.assert_allclose(out["particle_weights"].sum(axis=1), 1.0)
     np.testing.assert_allclose(out["item_probabilities"].sum(axis=1), 1.0)
     # On a clean reach it decides at its warm-up (row warmup - 1 holds the estimate after
-    # T frames, its first path fit) and from then on, with a time to arrive: well above zero there (the
-    # hand is ~0.9 s away), near zero at the end.
+    # T frames, its first path fit) and from then on, with a time to arrive: well above
+    # zero there (the hand is ~0.9 s away), near zero at the end.
     t, z = reach(goal)
     _, clean = run_forced(IntentParticleFilter3D(surround), t, z)
     assert np.all(clean["predicted_item"][:warmup - 1, 0] == -1)

@@ -5,7 +5,12 @@ from pydrake.systems.framework import DiagramBuilder
 
 from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
-from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
+from intentsim.diagrams.prosthesis.diagram import (
+    build_prosthesis_diagram,
+    model_file,
+    simulate_prosthesis,
+)
+from intentsim.models import model_path
 from intentsim.systems.prosthesis import reach_kinematics as rk
 
 
@@ -126,3 +131,13 @@ def test_closed_loop_with_the_pf_and_the_default_controller_grasps_on_time():
     score = grasp.reach_scores(run.times, run["grip"], run["aperture"], t_arrive, item,
                                built.scene)
     assert score["right_grip"] and score["success"], score
+
+
+def test_a_shipped_model_is_named_by_its_file_name(tmp_path):
+    shipped = model_path("prosthesis_hmm_candidate.npz")
+    assert model_file("prosthesis_hmm_candidate.npz", "x.npz") == shipped
+    assert model_file("", "prosthesis_hmm.npz") == model_path("prosthesis_hmm.npz")
+    mine = tmp_path / "prosthesis_hmm_candidate.npz"
+    mine.write_bytes(shipped.read_bytes())
+    assert model_file(str(mine), "x.npz") == mine  # a path is a path
+    assert model_file("nowhere.npz", "x.npz").name == "nowhere.npz"  # its loader names it

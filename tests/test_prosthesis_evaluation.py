@@ -1,5 +1,6 @@
 """The prosthesis evaluation: held-out modes, shared warm-up, baselines, bad input."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -91,13 +92,13 @@ def test_a_baseline_alone_uses_its_own_warmup(dataset):
 def test_subject_cv_tests_every_reach_once_on_banks_that_never_saw_its_subject(
         dataset, small_model, monkeypatch):
     trained_subjects = []
-    original = ev._train_on
+    original = ev.TRAINERS["hmm"].train
 
-    def spy(data, reaches, config, seed, path, **kwargs):
+    def spy(data, reaches, config, seed, path, note=None):
         trained_subjects.append(set(data.subject[np.asarray(reaches)].tolist()))
-        return original(data, reaches, config, seed, path, **kwargs)
+        return original(data, reaches, config, seed, path, note)
 
-    monkeypatch.setattr(ev, "_train_on", spy)
+    monkeypatch.setitem(ev.TRAINERS, "hmm", dataclasses.replace(ev.TRAINERS["hmm"], train=spy))
     result, runs = evaluate(dataset, "hmm", model=small_model, cv="subject", folds=3,
                             baselines=())
     assert result["cv"] == "subject" and result["hmm_config"]["folds"] == 3
@@ -110,7 +111,7 @@ def test_trained_model_is_scored_without_training(dataset, small_model, monkeypa
     def fail(*args, **kwargs):
         raise AssertionError("--trained-model must not train")
 
-    monkeypatch.setattr(ev, "_train_on", fail)
+    monkeypatch.setitem(ev.TRAINERS, "hmm", dataclasses.replace(ev.TRAINERS["hmm"], train=fail))
     monkeypatch.setattr(ev, "train_bank", fail)
     result, runs = evaluate(dataset, "hmm", trained_model=small_model, baselines=())
     assert result["hmm_config"] == {"trained_model": str(small_model)}
@@ -211,3 +212,24 @@ def test_a_configuration_trains_on_a_scene_of_any_number_of_items(small_model):
     assert result["hmm_config"]["feature_set"] == 1 and result["hmm_config"]["n_states"] == 2
     assert np.array(runs["hmm"][0]["probabilities"]).shape[1] == 6
     assert max(int(np.max(run["predicted"])) for run in runs["hmm"]) <= 5
+
+
+def test_the_goal_filter_is_fitted_per_fold_on_other_subjects_only(dataset, monkeypatch):
+    """--estimator goal-filter --cv subject: every reach is scored by a filter fitted on the
+    other subjects' reaches (none of its own subject's), from frame 1 on."""
+    fitted = []
+    original = ev.TRAINERS["goal-filter"].train
+
+    def spy(data, reaches, config, seed, path, note=None):
+        fitted.append(set(data.subject[np.asarray(reaches)].tolist()))
+        return original(data, reaches, config, seed, path, note)
+
+    monkeypatch.setitem(ev.TRAINERS, "goal-filter",
+                        dataclasses.replace(ev.TRAINERS["goal-filter"], train=spy))
+    result, runs = evaluate(dataset, "goal-filter", cv="subject", folds=3, warmup=1)
+    assert result["goal_filter_config"]["folds"] == 3 and result["cv"] == "subject"
+    assert [r["reach"] for r in runs["goal-filter"]] == list(range(dataset.num_reaches))
+    held_out = [{0, 1, 2} - s for s in fitted]
+    assert sorted(held_out, key=min) == [{0}, {1}, {2}]
+    assert result["declared_warmup"]["goal-filter"] == 1
+    assert result["tta_nrmse"]["100"] is not None

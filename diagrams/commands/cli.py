@@ -51,6 +51,10 @@ COMMANDS: dict[tuple[str | None, str], tuple[str, str]] = {
     ("train", "prosthesis-hmm"): (
         "train_prosthesis_hmm",
         "train the prosthesis HMM bank: feature-set x N_M grid, cross-validated, best model"),
+    ("train", "prosthesis-goal"): (
+        "train_prosthesis_goal",
+        "train the learned goal filter (cue weights, switching prior, time to arrive) on "
+        "every reach"),
     ("train", "teleop-hmm"): (
         "train_teleop_hmm",
         "train the teleoperation phase HMMs (30 simulated sequences per phase, 3-fold CV)"),

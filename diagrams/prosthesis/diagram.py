@@ -30,6 +30,7 @@ prefilter.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from collections.abc import Callable
 from pathlib import Path
@@ -49,6 +50,8 @@ from intentsim.models import model_path
 from intentsim.systems.prosthesis import reach_kinematics
 from intentsim.systems.prosthesis.causal_fir_filter import CausalFirFilter
 from intentsim.systems.prosthesis.depth_hand_tracker import DepthHandTracker
+from intentsim.systems.prosthesis.goal_filter import GoalFilter
+from intentsim.systems.prosthesis.goal_filter_core import load_goal_filter
 from intentsim.systems.prosthesis.goal_inference_estimator import GoalInference
 from intentsim.systems.prosthesis.grasp_controller import GraspController
 from intentsim.systems.prosthesis.grasp_controller_core import GraspControllerParams
@@ -120,8 +123,20 @@ def _make_particle_filter_3d(config: ps.ParticleFilter3D, scene: Scene, period: 
                                   seed=seed)
 
 
+def model_file(model: str, default: str) -> Path:
+    """A scenario's ``model``: ``default`` of ``intentsim.models`` when empty, a file's path,
+    or the name of a model shipped there (``prosthesis_hmm_candidate.npz``)."""
+    if not model:
+        return model_path(default)
+    path = Path(model)
+    if not path.exists() and path.name == model:
+        with contextlib.suppress(FileNotFoundError):
+            return model_path(model)
+    return path  # missing: its loader's error names it
+
+
 def _make_hmm_bank(config: ps.HmmBank, scene: Scene, period: float, seed: int):
-    path = config.model or model_path("prosthesis_hmm.npz")
+    path = model_file(config.model, "prosthesis_hmm.npz")
     bank = load_item_bank(path, scene=scene)
     return ItemHmmClassifier(bank, scene=scene, period=period, offset=ESTIMATOR_OFFSET,
                              undecided_steps=config.undecided_steps)
@@ -139,6 +154,11 @@ def _make_goal_inference(config: ps.GoalInference, scene: Scene, period: float, 
     return GoalInference(scene, config.beta, period=period, offset=ESTIMATOR_OFFSET)
 
 
+def _make_goal_filter(config: ps.GoalFilter, scene: Scene, period: float, seed: int):
+    path = model_file(config.model, "prosthesis_goal_filter.npz")
+    return GoalFilter(scene, load_goal_filter(path), period=period, offset=ESTIMATOR_OFFSET)
+
+
 def _make_oracle(config: ps.Oracle, scene: Scene, period: float, seed: int):
     return OracleEstimator(scene.num_items, period=period, offset=ESTIMATOR_OFFSET)
 
@@ -151,6 +171,7 @@ ESTIMATOR_FACTORIES: dict[type, Callable] = {
     ps.NearestItem: _make_nearest_item,
     ps.Heading: _make_heading,
     ps.GoalInference: _make_goal_inference,
+    ps.GoalFilter: _make_goal_filter,
     ps.Oracle: _make_oracle,
 }
 

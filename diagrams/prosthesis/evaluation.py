@@ -60,11 +60,13 @@ from intentsim.diagrams.prosthesis.diagram import (
     make_estimator,
     simulate_prosthesis,
 )
+from intentsim.diagrams.prosthesis.goal_filter_fit import train_goal_filter
 from intentsim.diagrams.prosthesis.hmm_fit import train_bank
 from intentsim.diagrams.shared import compute
 from intentsim.diagrams.shared.figures import pyplot, save_figure
 from intentsim.diagrams.shared.folds import make_folds
 from intentsim.models import model_path
+from intentsim.systems.prosthesis.goal_filter_core import load_goal_filter
 from intentsim.systems.prosthesis.item_hmm_bank import load_item_bank
 from intentsim.systems.prosthesis.reach_dataset import ReachDataset
 
@@ -73,6 +75,7 @@ METHODS: dict[str, tuple[type, bool]] = {
     "pf": (ps.ParticleFilter, False),
     "pf3d": (ps.ParticleFilter3D, True),
     "hmm": (ps.HmmBank, True),
+    "goal-filter": (ps.GoalFilter, True),
     "nearest": (ps.NearestItem, True),
     "heading": (ps.Heading, False),
     "goal-inference": (ps.GoalInference, True),
@@ -105,7 +108,7 @@ def run_reach(scenario: ps.ProsthesisScenario, dataset: ReachDataset, r: int,
 
 def _run_chunk_reach(scenario, dataset, bank_file: bytes | None, post_time: float,
                      r: int) -> dict:
-    """:func:`run_reach` in a worker; ``bank_file`` is the HMM bank file's content when
+    """:func:`run_reach` in a worker; ``bank_file`` is the trained model file's content when
     the worker may not see this machine's files (a cluster)."""
     if bank_file is None:
         return run_reach(scenario, dataset, r, post_time)
@@ -125,9 +128,8 @@ def run_reaches(scenario: ps.ProsthesisScenario, dataset: ReachDataset, reaches,
     reaches = list(reaches)
     scenario = dataclasses.replace(scenario, source=ps.Replay(), meshcat=False)
     with compute.engine(cluster=engine) as engine:
-        bank_file = None
-        if (engine.distributed and isinstance(scenario.estimator, ps.HmmBank)
-                and scenario.estimator.model):
+        bank_file = None  # a trained model's file travels with the tasks to a cluster
+        if engine.distributed and getattr(scenario.estimator, "model", ""):
             bank_file = Path(scenario.estimator.model).read_bytes()
         return engine.map(_run_chunk_reach, [(r,) for r in reaches],
                           shared=(scenario, dataset, bank_file, post_time), chunk=4,
@@ -209,6 +211,42 @@ def _train_on(dataset: ReachDataset, reaches, config: dict, seed: int, path: Pat
     return str(path)
 
 
+def _goal_config(model: str | Path | None, scene) -> dict:
+    # A goal filter of ``model``'s configuration (cues, window, penalty), or the default one.
+    return {"template": None if model is None else str(model)}
+
+
+def _train_goal(dataset: ReachDataset, reaches, config: dict, seed: int, path: Path,
+                note: str | None = None) -> str:
+    """Fit a goal filter of ``config`` on ``reaches`` into ``path`` (``note``: as
+    :func:`_train_on`'s)."""
+    reaches = np.asarray(reaches)
+    if note:
+        print(f"{note}: training on {reaches.size} reaches ...", file=sys.stderr, flush=True)
+    template = config["template"] and load_goal_filter(config["template"])
+    train_goal_filter(dataset, reaches, seed=seed, template=template or None).save(path)
+    return str(path)
+
+
+@dataclasses.dataclass(frozen=True)
+class Trainer:
+    """How a trained method is fitted on the reaches it is not scored on: its
+    configuration from ``--model`` (``config(model, scene)``), its fit into a model file
+    (``train(dataset, reaches, config, seed, path, note)``), its name in the table and the
+    key of its training in the JSON."""
+
+    label: str
+    config_key: str
+    config: object
+    train: object
+
+
+#: The methods :func:`trained_runs` fits per fold (the others need no training).
+TRAINERS = {"hmm": Trainer("HMM", "hmm_config", _bank_config, _train_on),
+            "goal-filter": Trainer("goal filter", "goal_filter_config", _goal_config,
+                                   _train_goal)}
+
+
 class RequestError(ValueError):
     """An :class:`EvaluationRequest` that cannot be evaluated: ``field`` names the option at
     fault (a command names its flag, :meth:`as_option`)."""
@@ -264,9 +302,10 @@ class EvaluationRequest:
             raise RequestError("cv", "cross-validation folds do not apply to a held-out "
                                      "--test set or a --trained-model")
         if (self.model is not None or self.trained_model is not None) \
-                and self.estimator != "hmm":
+                and self.estimator not in TRAINERS:
             field = "model" if self.model is not None else "trained_model"
-            raise RequestError(field, "HMM bank files are for the HMM (--estimator hmm)")
+            raise RequestError(field, "model files (an HMM bank, a goal filter) are for the "
+                                      f"trained methods (--estimator {' or '.join(TRAINERS)})")
         if self.model is not None and self.trained_model is not None:
             raise RequestError("model", "give a configuration to train (--model) or a bank to "
                                         "score as it is (--trained-model), not both")
@@ -279,7 +318,7 @@ class EvaluationRequest:
         if warmup is not None and (isinstance(warmup, bool)
                                    or not isinstance(warmup, (int, np.integer)) or warmup < 0):
             raise RequestError("warmup", f"must be an integer >= 0, got {warmup!r}")
-        if "hmm" in self.methods and not self.held_out:
+        if self.estimator in TRAINERS and not self.held_out:
             try:  # cheap, and the folds' failures are the request's
                 make_folds(self.cv or CV_DEFAULT, self.dataset.label, self.dataset.subject,
                            self.folds, self.seed, self.dataset.scene.num_items)
@@ -303,46 +342,47 @@ class EvaluationRequest:
         return [self.estimator] + [b for b in self.baselines if b != self.estimator]
 
 
-def hmm_runs(request: EvaluationRequest, scenario: ps.ProsthesisScenario,
-             engine: compute.Engine | None = None,
-             post_time: float = 0.0) -> tuple[list[dict], dict]:
-    """Held-out runs of the HMM bank for ``request`` (see the module docstring) and what
-    was trained.
+def trained_runs(request: EvaluationRequest, scenario: ps.ProsthesisScenario,
+                 engine: compute.Engine | None = None,
+                 post_time: float = 0.0) -> tuple[list[dict], dict]:
+    """Held-out runs of the request's trained estimator (:data:`TRAINERS`; see the module
+    docstring) and what was trained.
 
-    ``scenario`` is the HMM's (:func:`method_scenario`); its ``undecided_steps`` apply.
-    The banks are trained here; the reaches run on ``engine`` (:func:`run_reaches`, with
-    its ``post_time``).
+    ``scenario`` is the method's (:func:`method_scenario`; the HMM's ``undecided_steps``
+    apply). The models are fitted here; the reaches run on ``engine``
+    (:func:`run_reaches`, with its ``post_time``).
     """
     dataset, test = request.dataset, request.test
-    steps = scenario.estimator.undecided_steps
+    trainer = TRAINERS[request.estimator]
     note = engine is not None and engine.progress
 
-    def with_bank(path):
-        return dataclasses.replace(scenario, estimator=ps.HmmBank(model=str(path),
-                                                                  undecided_steps=steps))
+    def with_model(path):
+        return dataclasses.replace(scenario, estimator=dataclasses.replace(
+            scenario.estimator, model=str(path)))
 
     if request.trained_model is not None:
         scored = request.scored
-        return (run_reaches(with_bank(request.trained_model), scored,
-                            range(scored.num_reaches), engine, desc="HMM (trained)",
-                            post_time=post_time),
+        return (run_reaches(with_model(request.trained_model), scored,
+                            range(scored.num_reaches), engine,
+                            desc=f"{trainer.label} (trained)", post_time=post_time),
                 {"trained_model": str(request.trained_model)})
-    config = _bank_config(request.model, dataset.scene)
+    config = trainer.config(request.model, dataset.scene)
     with tempfile.TemporaryDirectory() as tmp:
         if test is not None:
-            path = _train_on(dataset, range(dataset.num_reaches), config, request.seed,
-                             Path(tmp) / "bank.npz", note="HMM" if note else None)
-            return (run_reaches(with_bank(path), test, range(test.num_reaches), engine,
-                                desc="HMM (held-out file)", post_time=post_time), config)
+            path = trainer.train(dataset, range(dataset.num_reaches), config, request.seed,
+                                 Path(tmp) / "model.npz", trainer.label if note else None)
+            return (run_reaches(with_model(path), test, range(test.num_reaches), engine,
+                                desc=f"{trainer.label} (held-out file)", post_time=post_time),
+                    config)
         runs = []
         fold_sets = make_folds(request.cv or CV_DEFAULT, dataset.label, dataset.subject,
                                request.folds, request.seed, dataset.scene.num_items)
         for f, held_out in enumerate(fold_sets):
             train = np.setdiff1d(np.arange(dataset.num_reaches), held_out)
-            name = f"HMM fold {f + 1}/{len(fold_sets)}"
-            path = _train_on(dataset, train, config, request.seed + f,
-                             Path(tmp) / f"fold{f}.npz", note=name if note else None)
-            runs += run_reaches(with_bank(path), dataset, held_out, engine, desc=name,
+            name = f"{trainer.label} fold {f + 1}/{len(fold_sets)}"
+            path = trainer.train(dataset, train, config, request.seed + f,
+                                 Path(tmp) / f"fold{f}.npz", name if note else None)
+            runs += run_reaches(with_model(path), dataset, held_out, engine, desc=name,
                                 post_time=post_time)
     runs.sort(key=lambda run: run["reach"])
     return runs, {**config, "folds": len(fold_sets)}
@@ -360,9 +400,10 @@ def evaluate(request: EvaluationRequest,
     """
     scored, methods = request.scored, request.methods
     scenarios = {name: method_scenario(name, request.scenario) for name in methods}
-    if "hmm" in scenarios and request.trained_model is not None:
-        scenarios["hmm"].estimator = dataclasses.replace(scenarios["hmm"].estimator,
-                                                         model=str(request.trained_model))
+    if request.trained_model is not None:
+        chosen = scenarios[request.estimator]
+        chosen.estimator = dataclasses.replace(chosen.estimator,
+                                               model=str(request.trained_model))
     declared = {name: declared_warmup(s, scored.scene) for name, s in scenarios.items()}
     warmup = max(declared.values()) if request.warmup is None else int(request.warmup)
     if request.warmup is not None and "hmm" in scenarios:
@@ -374,8 +415,9 @@ def evaluate(request: EvaluationRequest,
     runs, extra = {}, {}
     with compute.engine(cluster=engine) as engine:
         for name in methods:
-            if name == "hmm":
-                runs[name], extra["hmm_config"] = hmm_runs(request, scenarios[name], engine)
+            if name in TRAINERS:
+                runs[name], extra[TRAINERS[name].config_key] = trained_runs(
+                    request, scenarios[name], engine)
             else:
                 runs[name] = run_reaches(scenarios[name], scored, range(scored.num_reaches),
                                          engine, desc=name)
@@ -399,8 +441,9 @@ def format_table(result: dict) -> str:
     rows = [(result["estimator"], result)] + list(result["baselines"].items())
     bases = list(metrics.BASES)
     lines = [f"{result['n_reaches']} reaches, first {result['warmup']} frames excluded"
-             + (f", HMM: {result['hmm_config']['folds']}-fold CV grouped by {result['cv']}"
-                if "folds" in result.get("hmm_config", {}) else "")
+             + "".join(f", {t.label}: {result[t.config_key]['folds']}-fold CV grouped by "
+                       f"{result['cv']}" for t in TRAINERS.values()
+                       if "folds" in result.get(t.config_key, {}))
              + f" ({result['wall_time_s']:.1f} s)",
              f"{'method':<16}" + "".join(f"{'acc ' + b + '%':>9}" for b in bases)
              + "".join(f"{'nRMSE ' + b + '%':>12}" for b in bases)]

@@ -387,8 +387,8 @@ def evaluate(dataset: ReachDataset, scenario: ps.ProsthesisScenario, methods=MET
     with compute.engine(cluster=engine) as engine:
         for name, method in scenarios.items():
             if name == "hmm":
-                runs[name], _ = evaluation.hmm_runs(hmm_request, method, engine,
-                                                    post_time=POST_ARRIVAL_S)
+                runs[name], _ = evaluation.trained_runs(hmm_request, method, engine,
+                                                        post_time=POST_ARRIVAL_S)
             else:
                 runs[name] = evaluation.run_reaches(method, dataset, range(dataset.num_reaches),
                                                     engine, desc=name, post_time=POST_ARRIVAL_S)

@@ -144,6 +144,23 @@ class GoalInference:
 
 
 @dataclasses.dataclass
+class GoalFilter:
+    """Estimator: the learned, layout-free goal filter (a recursive Bayesian posterior
+    over the items from candidate-relative cues, one weight vector for every item;
+    :class:`~intentsim.systems.prosthesis.goal_filter.GoalFilter`). ``model`` is a
+    path to a model file (``intentsim train prosthesis-goal``), or empty for the model
+    shipped in ``intentsim.models`` (``prosthesis_goal_filter.npz``: fitted on
+    subjects 0–7 of the surround world, ``intentsim dataset prosthesis --scene
+    surround``, split with ``intentsim dataset split --test-subjects 8-9`` and
+    fitted with ``intentsim train prosthesis-goal``; see
+    :mod:`~intentsim.diagrams.prosthesis.goal_filter_fit`). It runs on any scene,
+    with any number of items. It is meant to read the raw tracker output: pair it
+    with ``prefilter: !NoPrefilter {}``."""
+
+    model: str = ""
+
+
+@dataclasses.dataclass
 class Oracle:
     """Estimator (reference): the ground truth -- the source's intended item with
     probability 1 and its true time to arrive
@@ -181,7 +198,7 @@ class NoController:
 Source = Union[ReachingHuman, Replay]
 Prefilter = Union[MovingAverage, SavitzkyGolay, NoPrefilter]
 Estimator = Union[ParticleFilter, ParticleFilter3D, HmmBank, NearestItem, Heading,
-                  GoalInference, Oracle, NoEstimator]
+                  GoalInference, GoalFilter, Oracle, NoEstimator]
 Controller = Union[GraspController, NoController]
 
 

@@ -8,8 +8,8 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from intentsim.systems.prosthesis.item_hmm_bank import (
     CandidateHmmBank,
     ItemHmmBank,
-    ProsthesisBank,
     OnlineState,
+    ProsthesisBank,
     initial_online_state,
     prosthesis_step,
 )

@@ -1,0 +1,328 @@
+"""Fitting the learned goal filter by maximum likelihood on training reaches.
+
+The model and its equations are in
+:mod:`~intentsim.systems.prosthesis.goal_filter_core`. Given training reaches
+r = 1..R of one scene, each with S_r frames and intended item y_r, the cue
+weights w and the switching probability ε = σ(η) (a logit η, bounded so that
+ε ∈ [10⁻⁶, 1/2]) maximise the mean over reaches of the mean over frames of
+the log-posterior of the intended item, with a small L2 penalty::
+
+    J(w, η) = (1/R) Σ_r (1/S_r) Σ_{t<S_r} log b_t^(r)(y_r)  −  λ ‖w ⊙ σ_φ‖²
+
+so every reach weighs the same whatever its length (as the evaluation's
+per-reach accuracies do). σ_φ is the root-mean-square of each cue over the
+training frames: the fit runs on cues divided by σ_φ, so λ (``penalty``,
+default :data:`PENALTY`) penalises every cue alike whatever its unit, and the
+weights are mapped back to the cues' own units afterwards.
+
+J is maximised with scipy's L-BFGS-B from w = 0, ε = :data:`INITIAL_SWITCH`,
+with its exact gradient: the recursion b_t = f(b_t−1, φ_t; w, ε) is run
+forward over all reaches at once (padded to the longest, vectorised over
+reaches and items), carrying ∂ log b_t / ∂(w, η) along (forward-mode
+differentiation of the recursion; no automatic differentiation library).
+scipy rather than scikit-learn: it is a dependency already, and the recursive
+posterior is not a standard classifier -- its likelihood of a frame depends on
+every frame before it through the switching prior, which no scikit-learn
+estimator models.
+
+The time-to-arrive regression θ is fitted afterwards on the same reaches: the
+fitted filter is run over them, and at every decided frame the features ψ_t of
+its own predicted item k̂_t (as it will see them when deployed) are regressed
+on the logarithm of the true remaining time t_arrive − τ_t (floored at
+:data:`TTA_FLOOR`, as the evaluation's true time to arrive is max(t_arrive − τ,
+0)) by weighted least squares (weights 1/S_r, every reach alike; ridge
+:data:`TTA_RIDGE` on the non-constant terms).
+
+No randomness enters; ``seed`` is recorded in the model's training provenance
+(the fit is deterministic for any seed). On one core a fit takes about 5 s
+on 144 surround reaches and 9 s on 128 paper-world reaches (L-BFGS-B, 70-90
+iterations).
+
+**The configuration and how it was chosen** (:func:`default_template`): all
+eleven cues of :data:`~intentsim.systems.prosthesis.goal_filter_core.CUES`,
+velocity window m = 5 frames (a chord), r_min = 5 cm, s_ref = 0.1 m/s,
+λ = 10⁻³, all six time-to-arrive features. Chosen by leave-one-subject-out
+cross-validation over the *training* subjects 0–7 only of the surround world
+(``intentsim dataset prosthesis --scene surround``, scored from frame 5) and
+of the paper world (``intentsim dataset prosthesis``, from frame 25); subjects
+8–9 were never looked at. Accuracy 100 / 75 / 50 % (surround; paper), goal
+inference 0.853 / 0.934 / 0.990; 0.884 / 0.886 / 0.966:
+
+- ``approach`` alone (goal inference with a fitted β and ε): 0.865 / 0.942 /
+  0.992; 0.884 / 0.886 / 0.966;
+- the first six cues (no bow cues): 0.891 / 0.962 / 0.998; 0.883 / 0.885 /
+  0.969 -- nothing gained on the paper world, whose errors follow the
+  subjects' sideways bow (see the core's docstring);
+- adding ``alignment_start(_gated)`` and ``bow_miss(_gated)``: paper 0.900 /
+  0.903 / 0.989; adding ``bow_fit`` too (with m = 5): 0.913 / 0.914 / 0.991,
+  surround unchanged (0.891 / 0.961 / 0.998);
+- m ∈ {1, 2, 3, 5, 8, 12} with the earlier sets, then with all eleven cues
+  m ∈ {3, 5, 8}, as a chord or a least-squares slope: the chord over m = 5 was
+  best summed over both worlds (paper 0.913 against 0.901–0.908);
+- leaving one cue out: no removal gained more than 0.004 on one world without
+  losing on the other; without ``approach`` surround lost 0.016, without
+  ``bow_fit`` or ``cost`` the paper world lost 0.007 / 0.006; compact sets of
+  4–6 cues lost 0.006–0.03 on at least one world;
+- λ ∈ {10⁻⁴, 10⁻³, 10⁻²} and s_ref ∈ {0.03, 0.1, 0.3} m/s: none beat the
+  defaults by more than 0.002 on either world;
+- time to arrive: leaving out the elapsed time or the progress terms raised
+  the surround nRMSE from 0.124 to 0.131–0.144 (paper: ±0.001).
+
+The fitted ε goes to its lower bound (10⁻⁶) on both worlds: on reaches
+without a change of mind the likelihood wants no forgetting.
+
+**The shipped model** (``models/prosthesis_goal_filter.npz``, what
+``estimator: !GoalFilter {}`` loads) was made by::
+
+    intentsim dataset prosthesis --scene surround --out S.npz
+    intentsim dataset split S.npz --test-subjects 8-9 --train S_train.npz --test S_test.npz
+    intentsim train prosthesis-goal --dataset S_train.npz --out prosthesis_goal_filter.npz
+
+(subjects 0–7 of the surround world, 144 reaches; its ``training`` metadata
+records the command).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+from scipy import optimize
+
+from intentsim.systems.prosthesis import goal_filter_core as gf
+from intentsim.systems.prosthesis.reach_dataset import ReachDataset
+
+#: The cues and time-to-arrive features of the shipped configuration (the module
+#: docstring says how they were chosen).
+DEFAULT_CUES = gf.CUES
+DEFAULT_TTA_FEATURES = gf.TTA_FEATURES
+#: L2 penalty λ on the standardised weights.
+PENALTY = 1e-3
+#: Starting switch probability ε.
+INITIAL_SWITCH = 0.02
+#: Floor of the remaining time the regression fits (s): one camera frame.
+TTA_FLOOR = 1.0 / 30.0
+#: Ridge on the time-to-arrive coefficients (relative to the weighted frame count).
+TTA_RIDGE = 1e-6
+_LOGIT_BOUNDS = (math.log(gf.MIN_SWITCH / (1 - gf.MIN_SWITCH)), 0.0)
+
+
+@dataclasses.dataclass
+class ReachBatch:
+    """Training reaches padded to the longest: geometry per frame, masks, truth.
+
+    ``geometry`` fields have leading dimensions (R, S); ``used`` (R, S) the frames
+    the filter uses, ``inside`` (R, S) the frames of each reach (not padding),
+    ``labels`` (R,), ``remaining`` (R, S) the true time to arrive (s),
+    ``durations`` (R,) each reach's t_arrive.
+    """
+
+    geometry: gf.Geometry
+    used: np.ndarray
+    inside: np.ndarray
+    labels: np.ndarray
+    remaining: np.ndarray
+    durations: np.ndarray
+
+    @property
+    def num_items(self) -> int:
+        return self.geometry.distance.shape[-1]
+
+
+def reach_batch(template: gf.GoalFilterModel, dataset: ReachDataset, reaches) -> ReachBatch:
+    """The :class:`ReachBatch` of ``reaches`` (indices into ``dataset``) under the
+    hyper-parameters of ``template`` (its weights do not matter)."""
+    reaches = np.asarray(reaches)
+    if reaches.ndim != 1 or reaches.size == 0 or not np.issubdtype(reaches.dtype, np.integer):
+        raise ValueError("reaches must be a non-empty 1-D array of reach indices")
+    items = gf.check_goal_items(dataset.scene.item_positions)
+    lengths = np.array([dataset.rows(int(r)).stop - dataset.rows(int(r)).start
+                        for r in reaches])
+    num, longest = len(reaches), int(lengths.max())
+    k = len(items)
+    fields = [np.zeros((num, longest, k)) for _ in range(8)] + [
+        np.zeros((num, longest)) for _ in range(3)]
+    used = np.zeros((num, longest), dtype=bool)
+    remaining = np.zeros((num, longest))
+    for i, r in enumerate(reaches):
+        t, z = dataset.reach(int(r))
+        g, u = gf.reach_geometry(template, items, t, z)
+        n = len(t)
+        for field, value in zip(fields, g, strict=True):
+            field[i, :n] = value
+            field[i, n:] = value[-1]
+        used[i, :n] = u
+        remaining[i, :n] = np.maximum(dataset.t_arrive[r] - t, 0.0)
+    inside = np.arange(longest)[None, :] < lengths[:, None]
+    return ReachBatch(gf.Geometry(*fields), used, inside, dataset.label[reaches].astype(int),
+                      remaining, dataset.t_arrive[reaches].astype(float))
+
+
+def _log_softmax(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    u = u - np.max(u, axis=-1, keepdims=True)
+    e = np.exp(u)
+    total = e.sum(axis=-1, keepdims=True)
+    return u - np.log(total), e / total
+
+
+def filter_batch(phi: np.ndarray, used: np.ndarray, weights: np.ndarray, logit: float,
+                 labels: np.ndarray | None = None, frame_weights: np.ndarray | None = None,
+                 ) -> tuple[np.ndarray, float, np.ndarray]:
+    """Run the recursion over a batch: cues ``phi`` (R, S, K, F), ``used`` (R, S).
+
+    Returns the log-posteriors (R, S, K) and, given ``labels`` (R,) and
+    ``frame_weights`` (R, S), Σ weight · log b_t(label) and its gradient with
+    respect to (w, η) (F + 1,) (else 0 and zeros).
+    """
+    num, frames, k, f = phi.shape
+    eps = 1.0 / (1.0 + math.exp(-logit))
+    a, c = gf.transition_coefficients(eps, k)
+    deps = eps * (1.0 - eps)
+    da, dc = -k / (k - 1) * deps, deps / (k - 1)
+    log_b = np.full((num, k), -math.log(k))
+    sens = np.zeros((num, k, f + 1))
+    out = np.empty((num, frames, k))
+    total, grad = 0.0, np.zeros(f + 1)
+    rows = np.arange(num)
+    for s in range(frames):
+        b = np.exp(log_b)
+        predicted = a * b + c
+        d_pred = a * b[..., None] * sens
+        d_pred[..., f] += b * da + dc
+        du = d_pred / predicted[..., None]
+        du[..., :f] += phi[:, s]
+        new, q = _log_softmax(phi[:, s] @ weights + np.log(predicted))
+        new_sens = du - np.einsum("rk,rkp->rp", q, du)[:, None, :]
+        keep = used[:, s]
+        log_b = np.where(keep[:, None], new, log_b)
+        sens = np.where(keep[:, None, None], new_sens, sens)
+        out[:, s] = log_b
+        if labels is not None:
+            fw = frame_weights[:, s]
+            total += float(fw @ log_b[rows, labels])
+            grad += fw @ sens[rows, labels]
+    return out, total, grad
+
+
+def _standardised_cues(model: gf.GoalFilterModel, batch: ReachBatch):
+    phi = gf.cues(model, batch.geometry)
+    mask = batch.used & batch.inside
+    scale = np.sqrt(np.mean(phi[mask] ** 2, axis=(0, 1)))
+    scale = np.where(scale > 0, scale, 1.0)
+    return phi / scale, scale
+
+
+def frame_weights(batch: ReachBatch) -> np.ndarray:
+    """1/S_r on every frame of reach r, over R (the objective's mean of means)."""
+    n = batch.inside.sum(axis=1, keepdims=True)
+    return batch.inside / n / len(n)
+
+
+def fit_filter(template: gf.GoalFilterModel, batch: ReachBatch, *,
+               penalty: float = PENALTY) -> tuple[np.ndarray, float, dict]:
+    """Maximise J over (w, η) for the cues of ``template``; returns w (in the cues'
+    units), ε and a summary (objective at the optimum and at w = 0, iterations)."""
+    phi, scale = _standardised_cues(template, batch)
+    f = phi.shape[-1]
+    weights = frame_weights(batch)
+
+    def negative(theta):
+        _, total, grad = filter_batch(phi, batch.used, theta[:f], theta[f], batch.labels,
+                                      weights)
+        w = theta[:f]
+        grad = -grad
+        grad[:f] += 2.0 * penalty * w
+        return -total + penalty * float(w @ w), grad
+
+    start = np.zeros(f + 1)
+    start[f] = math.log(INITIAL_SWITCH / (1 - INITIAL_SWITCH))
+    bounds = [(None, None)] * f + [_LOGIT_BOUNDS]
+    result = optimize.minimize(negative, start, jac=True, method="L-BFGS-B", bounds=bounds,
+                               options={"maxiter": 500})
+    theta = result.x
+    eps = float(np.clip(1.0 / (1.0 + math.exp(-theta[f])), gf.MIN_SWITCH, gf.MAX_SWITCH))
+    w = theta[:f]
+    summary = {"objective": float(-result.fun),
+               "mean_log_posterior": float(-result.fun + penalty * float(w @ w)),
+               "objective_at_zero": float(-negative(start)[0]),
+               "iterations": int(result.nit), "converged": bool(result.success)}
+    return theta[:f] / scale, eps, summary
+
+
+def decided_items(log_posterior: np.ndarray) -> np.ndarray:
+    """The filter's predicted item per frame (..., K) -> (...): the argmax, −1 on ties
+    (as :func:`~intentsim.systems.prosthesis.baseline_estimators_core.decide`)."""
+    top = np.sort(log_posterior, axis=-1)
+    best, second = top[..., -1], top[..., -2]
+    tie = best - second <= 1e-9 * np.maximum(1.0, np.abs(best))
+    return np.where(tie, -1, np.argmax(log_posterior, axis=-1))
+
+
+def fit_time_to_arrive(template: gf.GoalFilterModel, batch: ReachBatch,
+                       predicted: np.ndarray) -> tuple[np.ndarray, dict]:
+    """θ by weighted least squares of log max(remaining, floor) on ψ of the predicted
+    items ``predicted`` (R, S; −1 frames left out)."""
+    mask = batch.used & batch.inside & (predicted >= 0)
+    features = gf.all_tta_features(batch.geometry, np.maximum(predicted, 0))
+    x = features[mask][:, template.tta_index]
+    y = np.log(np.maximum(batch.remaining[mask], TTA_FLOOR))
+    n = batch.inside.sum(axis=1, keepdims=True)
+    weight = np.broadcast_to(1.0 / n, mask.shape)[mask]
+    root = np.sqrt(weight / weight.sum())
+    ridge = np.sqrt(TTA_RIDGE) * np.eye(x.shape[1])
+    ridge[np.asarray(template.tta_feature_names) == "bias"] = 0.0
+    a = np.vstack([x * root[:, None], ridge])
+    rhs = np.concatenate([y * root, np.zeros(x.shape[1])])
+    theta, *_ = np.linalg.lstsq(a, rhs, rcond=None)
+    residual = y - x @ theta
+    return theta, {"log_rmse": float(np.sqrt(np.sum(weight * residual**2) / weight.sum())),
+                   "frames": int(mask.sum())}
+
+
+def fit_goal_filter(template: gf.GoalFilterModel, batch: ReachBatch, *,
+                    penalty: float = PENALTY) -> gf.GoalFilterModel:
+    """The whole fit on a prepared batch: w and ε (:func:`fit_filter`), then θ
+    (:func:`fit_time_to_arrive`) on the fitted filter's own predictions."""
+    weights, eps, summary = fit_filter(template, batch, penalty=penalty)
+    phi = gf.cues(template, batch.geometry)
+    logit = math.log(eps / (1.0 - eps))
+    log_b, _, _ = filter_batch(phi, batch.used, weights, logit)
+    theta, tta_summary = fit_time_to_arrive(template, batch, decided_items(log_b))
+    training = dict(template.training)
+    training.update({"penalty": penalty, "objective": summary["objective"],
+                     "mean_log_posterior": summary["mean_log_posterior"],
+                     "objective_at_zero": summary["objective_at_zero"],
+                     "iterations": summary["iterations"], "converged": summary["converged"],
+                     "tta_log_rmse": tta_summary["log_rmse"]})
+    return dataclasses.replace(template, weights=weights, switch_probability=eps,
+                               tta_coefficients=theta, training=training)
+
+
+def default_template(cue_names=DEFAULT_CUES, tta_feature_names=DEFAULT_TTA_FEATURES,
+                     **hyper) -> gf.GoalFilterModel:
+    """An unfitted model (w = 0, θ = 0) carrying the configuration to fit."""
+    return gf.GoalFilterModel(np.zeros(len(cue_names)), INITIAL_SWITCH,
+                              np.zeros(len(tta_feature_names)), cue_names=tuple(cue_names),
+                              tta_feature_names=tuple(tta_feature_names), **hyper)
+
+
+def train_goal_filter(dataset: ReachDataset, reaches, *, seed: int = 0,
+                      template: gf.GoalFilterModel | None = None,
+                      penalty: float = PENALTY) -> gf.GoalFilterModel:
+    """Fit a goal filter on ``reaches`` (indices into ``dataset``; only those are
+    read) with the configuration of ``template`` (default :func:`default_template`).
+    Deterministic; the training provenance records the reaches' subjects, the
+    seed and the objective."""
+    started = time.perf_counter()
+    template = default_template() if template is None else template
+    reaches = np.asarray(reaches)
+    batch = reach_batch(template, dataset, reaches)
+    model = fit_goal_filter(template, batch, penalty=penalty)
+    training = dict(model.training)
+    training.update({"seed": int(seed), "n_reaches": int(reaches.size),
+                     "subjects": sorted(int(s) for s in np.unique(dataset.subject[reaches])),
+                     "num_items": int(dataset.scene.num_items),
+                     "seconds": round(time.perf_counter() - started, 3)})
+    return dataclasses.replace(model, training=training)
