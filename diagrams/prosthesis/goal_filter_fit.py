@@ -34,39 +34,16 @@ on the logarithm of the true remaining time t_arrive − τ_t (floored at
 :data:`TTA_RIDGE` on the non-constant terms).
 
 No randomness enters; ``seed`` is recorded in the model's training provenance
-(the fit is deterministic for any seed). On one core a fit takes about 5 s
-on 144 surround reaches and 9 s on 128 paper-world reaches (L-BFGS-B, 70-90
-iterations).
+(the fit is deterministic for any seed).
 
 **The configuration and how it was chosen** (:func:`default_template`): all
 eleven cues of :data:`~intentsim.systems.prosthesis.goal_filter_core.CUES`,
 velocity window m = 5 frames (a chord), r_min = 5 cm, s_ref = 0.1 m/s,
 λ = 10⁻³, all six time-to-arrive features. Chosen by leave-one-subject-out
 cross-validation over the *training* subjects 0–7 only of the surround world
-(``intentsim dataset prosthesis --scene surround``, scored from frame 5) and
-of the paper world (``intentsim dataset prosthesis``, from frame 25); subjects
-8–9 were never looked at. Accuracy 100 / 75 / 50 % (surround; paper), goal
-inference 0.853 / 0.934 / 0.990; 0.884 / 0.886 / 0.966:
-
-- ``approach`` alone (goal inference with a fitted β and ε): 0.865 / 0.942 /
-  0.992; 0.884 / 0.886 / 0.966;
-- the first six cues (no bow cues): 0.891 / 0.962 / 0.998; 0.883 / 0.885 /
-  0.969 -- nothing gained on the paper world, whose errors follow the
-  subjects' sideways bow (see the core's docstring);
-- adding ``alignment_start(_gated)`` and ``bow_miss(_gated)``: paper 0.900 /
-  0.903 / 0.989; adding ``bow_fit`` too (with m = 5): 0.913 / 0.914 / 0.991,
-  surround unchanged (0.891 / 0.961 / 0.998);
-- m ∈ {1, 2, 3, 5, 8, 12} with the earlier sets, then with all eleven cues
-  m ∈ {3, 5, 8}, as a chord or a least-squares slope: the chord over m = 5 was
-  best summed over both worlds (paper 0.913 against 0.901–0.908);
-- leaving one cue out: no removal gained more than 0.004 on one world without
-  losing on the other; without ``approach`` surround lost 0.016, without
-  ``bow_fit`` or ``cost`` the paper world lost 0.007 / 0.006; compact sets of
-  4–6 cues lost 0.006–0.03 on at least one world;
-- λ ∈ {10⁻⁴, 10⁻³, 10⁻²} and s_ref ∈ {0.03, 0.1, 0.3} m/s: none beat the
-  defaults by more than 0.002 on either world;
-- time to arrive: leaving out the elapsed time or the progress terms raised
-  the surround nRMSE from 0.124 to 0.131–0.144 (paper: ±0.001).
+(scored from frame 5) and of the paper world (from frame 25); subjects 8–9 were
+never looked at. What was tried and what each variant scored:
+``docs/goal_filter_tuning.md``.
 
 The fitted ε goes to its lower bound (10⁻⁶) on both worlds: on reaches
 without a change of mind the likelihood wants no forgetting.
