@@ -16,9 +16,9 @@ ITEMS = np.array([[-0.2, 0.06, -0.08], [0.0, 0.06, -0.08], [0.2, 0.06, -0.08]])
 NAMES = ("left", "middle", "right")
 
 
-def gaussian_models(rng, n_states=3, n_features=6, layout="diag"):
+def gaussian_models(rng, n_states=3, n_features=6, layout="diag", count=3):
     models = []
-    for _ in range(len(ITEMS)):
+    for _ in range(count):
         m = hmm.GaussianHMM(n_states, covariance_type=layout)
         m.n_features = n_features
         m.startprob_ = rng.dirichlet(np.ones(n_states))
@@ -214,15 +214,7 @@ def test_the_shipped_prosthesis_model_fits_the_default_scene():
 
 def candidate_bank(seed=0, n_states=2):
     rng = np.random.default_rng(seed)
-    models = []
-    for _ in ib.CANDIDATE_CLASSES:
-        m = hmm.GaussianHMM(n_states, covariance_type="diag")
-        m.n_features = 4
-        m.startprob_ = rng.dirichlet(np.ones(n_states))
-        m.transmat_ = rng.dirichlet(np.ones(n_states), size=n_states)
-        m.means_ = rng.normal(size=(n_states, 4))
-        m.covars_ = rng.uniform(0.3, 1.5, size=(n_states, 4))
-        models.append(m)
+    models = gaussian_models(rng, n_states, 4, count=len(ib.CANDIDATE_CLASSES))
     return ib.CandidateHmmBank.from_hmmlearn(
         models, scaler_mean=rng.normal(size=(2, 4)) * 0.01,
         scaler_scale=rng.uniform(0.02, 0.2, size=(2, 4)), training={"note": "test"})
