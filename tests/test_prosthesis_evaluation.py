@@ -233,3 +233,15 @@ def test_the_goal_filter_is_fitted_per_fold_on_other_subjects_only(dataset, monk
     assert sorted(held_out, key=min) == [{0}, {1}, {2}]
     assert result["declared_warmup"]["goal-filter"] == 1
     assert result["tta_nrmse"]["100"] is not None
+
+
+def test_a_layout_free_method_trains_on_one_table_and_is_scored_on_another(dataset):
+    """--test of another scene: refused for a per-item method, accepted for the goal filter
+    (fitted on the four-item paper table, scored on the six-item surround world)."""
+    six = generate_prosthesis_dataset(world="surround", num_subjects=1, reaches_per_subject=6,
+                                      seed=0)
+    with pytest.raises(ev.RequestError, match="another scene"):
+        ev.EvaluationRequest("hmm", dataset, test=six, baselines=())
+    result, runs = evaluate(dataset, "goal-filter", test=six, warmup=1, baselines=())
+    assert result["n_reaches"] == six.num_reaches and result["cv"] is None
+    assert np.array(runs["goal-filter"][0]["probabilities"]).shape[1] == 6

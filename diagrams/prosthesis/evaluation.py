@@ -67,6 +67,7 @@ from intentsim.diagrams.shared.figures import pyplot, save_figure
 from intentsim.diagrams.shared.folds import make_folds
 from intentsim.models import model_path
 from intentsim.systems.prosthesis.goal_filter_core import load_goal_filter
+from intentsim.systems.prosthesis.hmm_features import CANDIDATE_FEATURE_SET
 from intentsim.systems.prosthesis.item_hmm_bank import load_item_bank
 from intentsim.systems.prosthesis.reach_dataset import ReachDataset
 
@@ -265,12 +266,15 @@ class EvaluationRequest:
     """What :func:`evaluate` scores, and how (see the module docstring); checked whole
     when made (:class:`RequestError`), so a bad combination stops before any work.
 
-    ``model`` names an HMM configuration to train (its feature set, N_M, N_B; default the
-    shipped bank's), ``trained_model`` a bank to score as it is; ``cv``/``folds`` the
-    HMM's cross-validation (default ``item``, 5) where neither ``test`` nor
-    ``trained_model`` holds the reaches out; ``warmup`` the frames excluded at the start
-    of every reach for every method (default: the largest the methods declare);
-    ``seed`` the folds' shuffling and the training.
+    ``model`` names the configuration of a trained method (:data:`TRAINERS`) to fit: an
+    HMM bank's feature set, N_M, N_B (default the shipped bank's), a goal filter's cues
+    and hyper-parameters (default ``goal_filter_fit.default_template()``);
+    ``trained_model`` a model to score as it is; ``cv``/``folds`` its cross-validation
+    (default ``item``, 5) where neither ``test`` nor ``trained_model`` holds the reaches
+    out. A ``test`` set of another scene is accepted for the layout-free methods (the
+    goal filter, an O(5) HMM) only. ``warmup``: the frames excluded at the start of every
+    reach for every method (default: the largest the methods declare); ``seed``: the
+    folds' shuffling and the training.
     """
 
     estimator: str
@@ -300,17 +304,17 @@ class EvaluationRequest:
                                             f"evaluate is {self.estimator!r}: drop one of them")
         if self.cv is not None and self.held_out:
             raise RequestError("cv", "cross-validation folds do not apply to a held-out "
-                                     "--test set or a --trained-model")
+                                     "test set or a trained model")
         if (self.model is not None or self.trained_model is not None) \
                 and self.estimator not in TRAINERS:
             field = "model" if self.model is not None else "trained_model"
             raise RequestError(field, "model files (an HMM bank, a goal filter) are for the "
-                                      f"trained methods (--estimator {' or '.join(TRAINERS)})")
+                                      f"trained methods ({', '.join(TRAINERS)})")
         if self.model is not None and self.trained_model is not None:
-            raise RequestError("model", "give a configuration to train (--model) or a bank to "
-                                        "score as it is (--trained-model), not both")
+            raise RequestError("model", "give a configuration to train (model) or a model to "
+                                        "score as it is (trained_model), not both")
         if self.test is not None and self.test.scene.item_names != \
-                self.dataset.scene.item_names:
+                self.dataset.scene.item_names and not self._layout_free():
             raise RequestError("test", "holds another scene than the dataset (items "
                                        f"{list(self.test.scene.item_names)} vs "
                                        f"{list(self.dataset.scene.item_names)})")
@@ -324,6 +328,15 @@ class EvaluationRequest:
                            self.folds, self.seed, self.dataset.scene.num_items)
             except ValueError as e:
                 raise RequestError("folds", str(e)) from None
+
+    def _layout_free(self) -> bool:
+        """Whether the estimator trains on one scene and runs on any (the goal filter, an
+        HMM of the candidate-relative feature set O(5))."""
+        if self.estimator == "goal-filter":
+            return True
+        return self.estimator == "hmm" and (
+            _bank_config(self.model, self.dataset.scene)["feature_set"]
+            == CANDIDATE_FEATURE_SET)
 
     @property
     def held_out(self) -> bool:
