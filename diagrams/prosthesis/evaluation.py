@@ -58,6 +58,7 @@ from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.diagram import (
     build_prosthesis_diagram,
     make_estimator,
+    model_file,
     simulate_prosthesis,
 )
 from intentsim.diagrams.prosthesis.goal_filter_fit import train_goal_filter
@@ -65,7 +66,6 @@ from intentsim.diagrams.prosthesis.hmm_fit import train_bank
 from intentsim.diagrams.shared import compute
 from intentsim.diagrams.shared.figures import pyplot, save_figure
 from intentsim.diagrams.shared.folds import make_folds
-from intentsim.models import model_path
 from intentsim.systems.prosthesis.goal_filter_core import load_goal_filter
 from intentsim.systems.prosthesis.hmm_features import CANDIDATE_FEATURE_SET
 from intentsim.systems.prosthesis.item_hmm_bank import load_item_bank
@@ -185,7 +185,7 @@ def excluded_reaches(dataset: ReachDataset, warmup: int) -> list[int]:
 def _bank_config(model: str | Path | None, scene) -> dict:
     # Only the configuration is read (feature set, N_M, N_B): the banks trained with it
     # are the dataset's scene's, whatever scene the reference model was trained on.
-    reference = load_item_bank(model or model_path("prosthesis_hmm.npz"))
+    reference = load_item_bank(model_file(str(model or ""), "prosthesis_hmm.npz"))
     n_states = reference.n_states
     if not isinstance(n_states, int) and len(n_states) != scene.num_items:
         n_states = max(n_states)  # per-item N_M of another scene: the largest (or shared) one
@@ -224,7 +224,7 @@ def _train_goal(dataset: ReachDataset, reaches, config: dict, seed: int, path: P
     reaches = np.asarray(reaches)
     if note:
         print(f"{note}: training on {reaches.size} reaches ...", file=sys.stderr, flush=True)
-    template = config["template"] and load_goal_filter(config["template"])
+    template = config["template"] and load_goal_filter(model_file(config["template"], ""))
     train_goal_filter(dataset, reaches, seed=seed, template=template or None).save(path)
     return str(path)
 
