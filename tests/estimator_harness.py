@@ -45,3 +45,17 @@ def assert_outputs_in_range(system, context):
     out = outputs(system, context)
     assert_in_range(out["item_probabilities"], out["predicted_item"], out["time_to_arrive"],
                     len(out["item_probabilities"]))
+
+
+def assert_estimator_contract(system, num_items):
+    """The estimator port contract: inputs ``measurement`` and ``measurement_valid``; outputs
+    ``item_probabilities`` (K), ``predicted_item`` and ``time_to_arrive`` (1); no output
+    feeds through from an input (the outputs read state only)."""
+    assert [system.get_input_port(i).get_name() for i in range(system.num_input_ports())] == [
+        "measurement", "measurement_valid"]
+    sizes = {system.get_output_port(i).get_name(): system.get_output_port(i).size()
+             for i in range(system.num_output_ports())}
+    assert sizes == {"item_probabilities": num_items, "predicted_item": 1, "time_to_arrive": 1}
+    for i in range(system.num_input_ports()):
+        for j in range(system.num_output_ports()):
+            assert not system.HasDirectFeedthrough(i, j)

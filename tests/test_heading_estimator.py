@@ -2,7 +2,14 @@
 
 import numpy as np
 import pytest
-from estimator_harness import TOY, assert_outputs_in_range, outputs, state_of, step
+from estimator_harness import (
+    TOY,
+    assert_estimator_contract,
+    assert_outputs_in_range,
+    outputs,
+    state_of,
+    step,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydrake.systems.analysis import Simulator
@@ -24,14 +31,7 @@ def toward_b(k):
 
 def test_ports_follow_the_estimator_contract():
     system = Heading(TOY, frames=4)
-    assert [system.get_input_port(i).get_name() for i in range(system.num_input_ports())] == [
-        "measurement", "measurement_valid"]
-    sizes = {system.get_output_port(i).get_name(): system.get_output_port(i).size()
-             for i in range(system.num_output_ports())}
-    assert sizes == {"item_probabilities": 3, "predicted_item": 1, "time_to_arrive": 1}
-    for i in range(system.num_input_ports()):
-        for j in range(system.num_output_ports()):
-            assert not system.HasDirectFeedthrough(i, j)
+    assert_estimator_contract(system, 3)
     assert system.warmup_frames == 4 and system.frames == 4
     assert system.temperature == 0.1
 
