@@ -59,3 +59,12 @@ def assert_estimator_contract(system, num_items):
     for i in range(system.num_input_ports()):
         for j in range(system.num_output_ports()):
             assert not system.HasDirectFeedthrough(i, j)
+
+
+def assert_stream_in_range(system, positions, dt=1.0 / 30.0):
+    """Step a fresh context through ``positions``, one frame each ``dt``; after every
+    frame the outputs honour the contract's ranges."""
+    context = system.CreateDefaultContext()
+    for k, z in enumerate(positions):
+        step(system, context, z, k * dt)
+        assert_outputs_in_range(system, context)

@@ -2,16 +2,10 @@
 
 import math
 
+import estimator_harness
 import numpy as np
 import pytest
-from estimator_harness import (
-    TOY,
-    assert_estimator_contract,
-    assert_outputs_in_range,
-    outputs,
-    state_of,
-    step,
-)
+from estimator_harness import TOY, outputs, state_of, step
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -23,7 +17,7 @@ from intentsim.systems.prosthesis.goal_inference_estimator import GoalInference
 
 def test_ports_follow_the_estimator_contract():
     system = GoalInference(TOY)
-    assert_estimator_contract(system, 3)
+    estimator_harness.assert_estimator_contract(system, 3)
     assert system.warmup_frames == 1
     assert system.beta == GOAL_INFERENCE_BETA
 
@@ -112,11 +106,7 @@ def test_bad_arguments_are_value_errors(kwargs, message):
                 min_size=1, max_size=6), st.floats(0.1, 1e4))
 @settings(max_examples=30, deadline=None)
 def test_outputs_are_a_distribution_and_an_item(positions, beta):
-    system = GoalInference(TOY, beta=beta)
-    context = system.CreateDefaultContext()
-    for k, z in enumerate(positions):
-        step(system, context, z, k / 30.0)
-        assert_outputs_in_range(system, context)
+    estimator_harness.assert_stream_in_range(GoalInference(TOY, beta=beta), positions)
 
 
 def test_end_to_end_in_the_prosthesis_diagram():

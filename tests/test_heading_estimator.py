@@ -1,15 +1,9 @@
 """Heading in isolation (forced updates, a Simulator run) and in the prosthesis diagram."""
 
+import estimator_harness
 import numpy as np
 import pytest
-from estimator_harness import (
-    TOY,
-    assert_estimator_contract,
-    assert_outputs_in_range,
-    outputs,
-    state_of,
-    step,
-)
+from estimator_harness import TOY, outputs, state_of, step
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydrake.systems.analysis import Simulator
@@ -31,7 +25,7 @@ def toward_b(k):
 
 def test_ports_follow_the_estimator_contract():
     system = Heading(TOY, frames=4)
-    assert_estimator_contract(system, 3)
+    estimator_harness.assert_estimator_contract(system, 3)
     assert system.warmup_frames == 4 and system.frames == 4
     assert system.temperature == 0.1
 
@@ -117,11 +111,7 @@ def test_bad_arguments_are_value_errors(kwargs, message):
                 min_size=3, max_size=6))
 @settings(max_examples=30, deadline=None)
 def test_outputs_are_a_distribution_and_an_item(positions):
-    system = Heading(TOY, frames=2)
-    context = system.CreateDefaultContext()
-    for k, z in enumerate(positions):
-        step(system, context, z, k * DT)
-        assert_outputs_in_range(system, context)
+    estimator_harness.assert_stream_in_range(Heading(TOY, frames=2), positions, DT)
 
 
 def test_end_to_end_in_the_prosthesis_diagram():

@@ -52,6 +52,19 @@ def scene(n_items=3):
                       [[-0.2 + 0.2 * k, 0.06, -0.08] for k in range(n_items)])
 
 
+def online_log_likelihoods(bank, items, z):
+    """The online state's log-likelihoods after each valid sample of ``z``, (K, T'), and the
+    last state."""
+    state = ib.initial_online_state(bank, len(items))
+    rows = []
+    for sample in z:
+        new = ib.prosthesis_step(bank, items, state, sample)
+        if new is not state:
+            rows.append(new.log_likelihoods)
+        state = new
+    return np.array(rows).T, state
+
+
 # ------------------------------------------------------------------ scoring
 
 
@@ -79,15 +92,9 @@ def test_streaming_steps_equal_prefix_log_likelihoods_and_skip_nan(layout):
     z[[3, 11]] = np.nan
     prefixes = ib.prefix_log_likelihoods(bank, z)
     assert prefixes.shape == (3, 23)
-    state = ib.initial_online_state(bank)
-    got = []
-    for sample in z:
-        new = ib.prosthesis_step(bank, ITEMS, state, sample)
-        if new is not state:
-            got.append(new.log_likelihoods)
-        state = new
+    got, state = online_log_likelihoods(bank, ITEMS, z)
     assert state.count == 23
-    np.testing.assert_allclose(np.array(got).T, prefixes, rtol=1e-12)
+    np.testing.assert_allclose(got, prefixes, rtol=1e-12)
     assert ib.prefix_log_likelihoods(bank, np.full((4, 3), np.nan)).shape == (3, 0)
 
 
@@ -235,14 +242,8 @@ def test_candidate_scores_are_the_two_models_ratio_online_and_in_batch(n_items):
         expected = (target.score(bank.scale(0, feats[k])) + 14 * bank.log_jacobian[0]
                     - other.score(bank.scale(1, feats[k])) - 14 * bank.log_jacobian[1])
         assert prefix[k, -1] == pytest.approx(expected, rel=1e-9)
-    state = ib.initial_online_state(bank, n_items)
-    online = []
-    for zk in z:
-        new = ib.prosthesis_step(bank, items, state, zk)
-        if new is not state:
-            online.append(new.log_likelihoods)
-        state = new
-    np.testing.assert_allclose(np.array(online).T, prefix, rtol=1e-9, atol=1e-9)
+    online, _ = online_log_likelihoods(bank, items, z)
+    np.testing.assert_allclose(online, prefix, rtol=1e-9, atol=1e-9)
 
 
 def test_candidate_bank_files_and_validation(tmp_path):

@@ -1,15 +1,9 @@
 """NearestItem in isolation (forced updates on fixed inputs) and in the prosthesis diagram."""
 
+import estimator_harness
 import numpy as np
 import pytest
-from estimator_harness import (
-    TOY,
-    assert_estimator_contract,
-    assert_outputs_in_range,
-    outputs,
-    state_of,
-    step,
-)
+from estimator_harness import TOY, assert_outputs_in_range, outputs, state_of, step
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -20,7 +14,7 @@ from intentsim.systems.prosthesis.nearest_item_estimator import NearestItem
 
 def test_ports_follow_the_estimator_contract():
     system = NearestItem(TOY)
-    assert_estimator_contract(system, 3)
+    estimator_harness.assert_estimator_contract(system, 3)
     assert system.warmup_frames == 0
     assert system.length_scale == 0.05
 
