@@ -224,8 +224,9 @@ def _train_goal(dataset: ReachDataset, reaches, config: dict, seed: int, path: P
     reaches = np.asarray(reaches)
     if note:
         print(f"{note}: training on {reaches.size} reaches ...", file=sys.stderr, flush=True)
-    template = config["template"] and load_goal_filter(model_file(config["template"], ""))
-    train_goal_filter(dataset, reaches, seed=seed, template=template or None).save(path)
+    template = (load_goal_filter(model_file(config["template"], "")) if config["template"]
+                else None)
+    train_goal_filter(dataset, reaches, seed=seed, template=template).save(path)
     return str(path)
 
 

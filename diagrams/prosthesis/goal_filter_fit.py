@@ -68,6 +68,7 @@ import time
 import numpy as np
 from scipy import optimize
 
+from intentsim.systems.prosthesis import baseline_estimators_core as core
 from intentsim.systems.prosthesis import goal_filter_core as gf
 from intentsim.systems.prosthesis.reach_dataset import ReachDataset
 
@@ -233,7 +234,7 @@ def decided_items(log_posterior: np.ndarray) -> np.ndarray:
     (as :func:`~intentsim.systems.prosthesis.baseline_estimators_core.decide`)."""
     top = np.sort(log_posterior, axis=-1)
     best, second = top[..., -1], top[..., -2]
-    tie = best - second <= 1e-9 * np.maximum(1.0, np.abs(best))
+    tie = best - second <= core.TIE_TOLERANCE * np.maximum(1.0, np.abs(best))
     return np.where(tie, -1, np.argmax(log_posterior, axis=-1))
 
 

@@ -14,7 +14,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from intentsim.systems.prosthesis import baseline_estimators_core as core
 from intentsim.systems.prosthesis.scene import Scene
-from intentsim.systems.shared.system_contexts import check_timing
+from intentsim.systems.shared.system_contexts import check_timing, declare_periodic_update
 
 
 def declare_estimate_outputs(system: LeafSystem, num_items: int, period: float, offset: float,
@@ -27,8 +27,7 @@ def declare_estimate_outputs(system: LeafSystem, num_items: int, period: float, 
         "predicted_item": system.DeclareDiscreteState(BasicVector([-1.0])),
         "time_to_arrive": system.DeclareDiscreteState(BasicVector([-1.0])),
     }
-    system.DeclarePeriodicDiscreteUpdateEvent(period, offset, update)
-    system.DeclareForcedDiscreteUpdateEvent(update)
+    declare_periodic_update(system, period, offset, update)
     for name, index in outputs.items():
         system.DeclareStateOutputPort(name, index)
     return outputs

@@ -455,8 +455,10 @@ def predict_time_to_arrive(model: GoalFilterModel, features: np.ndarray) -> np.n
     return np.minimum(np.exp(np.minimum(x, math.log(limit))), limit)
 
 
-def estimate(model: GoalFilterModel, items: np.ndarray, state: GoalFilterState) -> core.Estimate:
-    """The estimator contract's outputs for ``state`` (a pure function of it)."""
+def estimate(model: GoalFilterModel, items: np.ndarray, state: GoalFilterState,
+             g: Geometry | None = None) -> core.Estimate:
+    """The estimator contract's outputs for ``state`` (a pure function of it); ``g`` its
+    :func:`geometry` if the caller has it already."""
     k = len(items)
     if state.count == 0:
         return core.Estimate(core.uniform(k), -1, -1.0)
@@ -465,7 +467,8 @@ def estimate(model: GoalFilterModel, items: np.ndarray, state: GoalFilterState) 
     predicted = core.decide(state.log_posterior)
     tta = -1.0
     if predicted >= 0:
-        features = all_tta_features(geometry(model, items, state), predicted)
+        features = all_tta_features(geometry(model, items, state) if g is None else g,
+                                    predicted)
         tta = float(predict_time_to_arrive(model, features))
     return core.Estimate(probabilities, predicted, tta)
 
@@ -477,13 +480,14 @@ def step(model: GoalFilterModel, items: np.ndarray, state: GoalFilterState, t: f
     A frame is used iff ``valid``, ``t`` is finite and every coordinate of ``z``
     is finite; any other frame returns ``state`` unchanged and its estimate.
     """
-    if valid and math.isfinite(float(t)) and core.is_valid_measurement(z):
-        state = advance_path(model, items, state, z, t)
-        phi = cues(model, geometry(model, items, state))
-        log_b = update_posterior(state.log_posterior, phi @ model.weights,
-                                 model.switch_probability)
-        state = state._replace(log_posterior=log_b)
-    return state, estimate(model, items, state)
+    if not (valid and math.isfinite(float(t)) and core.is_valid_measurement(z)):
+        return state, estimate(model, items, state)
+    state = advance_path(model, items, state, z, t)
+    g = geometry(model, items, state)  # the cues' and the time to arrive's, once a frame
+    log_b = update_posterior(state.log_posterior, cues(model, g) @ model.weights,
+                             model.switch_probability)
+    state = state._replace(log_posterior=log_b)
+    return state, estimate(model, items, state, g)
 
 
 def run_reach(model: GoalFilterModel, items, t, z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

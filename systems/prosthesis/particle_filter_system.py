@@ -19,6 +19,7 @@ from intentsim.systems.shared.system_contexts import (
     as_seed,
     check_seed,
     check_timing,
+    declare_periodic_update,
     own_context,
 )
 
@@ -62,8 +63,7 @@ class ParticleFilterSystem(LeafSystem):
         self._shapes = {name: value.shape for name, value in default.items()}
         self._index = {name: self.DeclareDiscreteState(BasicVector(value.ravel()))
                        for name, value in default.items()}
-        self.DeclarePeriodicDiscreteUpdateEvent(self._period, offset, self._update)
-        self.DeclareForcedDiscreteUpdateEvent(self._update)
+        declare_periodic_update(self, self._period, offset, self._update)
         groups = ("item_probabilities", "predicted_item", "time_to_arrive", self._PARTICLES,
                   "weights", "skipped", "item_divergences")
         for port, group in zip(OUTPUT_PORTS, groups, strict=True):
