@@ -10,6 +10,7 @@ from test_item_hmm_bank import NAMES, gaussian_bank
 from test_phase_hmm_bank import categorical_bank
 
 from intentsim.systems.shared import hmm_bank as hb
+from intentsim.systems.shared.output_files import default_file_mode
 
 
 def test_bank_validation():
@@ -47,7 +48,7 @@ def test_save_load_round_trip(tmp_path, make):
     path = hb.save_bank(bank, tmp_path / "bank.npz")
     assert path == tmp_path / "bank.npz" and path.is_file()
     assert list(tmp_path.iterdir()) == [path]  # no temporary file left behind
-    assert path.stat().st_mode & 0o777 == hb.default_file_mode()  # not mkstemp's 0600
+    assert path.stat().st_mode & 0o777 == default_file_mode()  # not mkstemp's 0600
     loaded = hb.load_bank(path, kind=bank.kind)
     assert loaded.kind == bank.kind and loaded.classes == bank.classes
     assert loaded.training == bank.training and loaded.metadata == bank.metadata

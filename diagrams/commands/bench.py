@@ -13,6 +13,7 @@ from intentsim.diagrams.commands.output_paths import check_output_file, make_par
 from intentsim.diagrams.prosthesis import bench as prosthesis_bench
 from intentsim.diagrams.shared.bench import format_table, run_cases
 from intentsim.diagrams.teleop import bench as teleop_bench
+from intentsim.systems.shared.output_files import write_text
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
     results = run_all(args.quick)
     print(format_results(results))
     if args.json:
-        make_parent(args.json).write_text(json.dumps(results, indent=2, default=_jsonable))
+        write_text(make_parent(args.json), json.dumps(results, indent=2, default=_jsonable))
         print(f"wrote {args.json}")
     return 0
 

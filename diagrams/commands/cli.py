@@ -118,13 +118,21 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _reason(error: Exception) -> str:
+    """One line naming what failed: an OSError's file first (``[Errno 28] ...`` alone
+    names nothing)."""
+    if isinstance(error, OSError) and error.filename and str(error.filename) not in str(error):
+        return f"{error.filename}: {error.strerror or error}"
+    return str(error)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(argv).parse_args(argv)
     try:
         return int(args._run(args) or 0)
     except (ValueError, OSError) as e:
-        print(f"intentsim: error: {e}", file=sys.stderr)
+        print(f"intentsim: error: {_reason(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("intentsim: interrupted", file=sys.stderr)

@@ -25,6 +25,7 @@ from intentsim.diagrams.teleop.assistance_evaluation import (
 )
 from intentsim.diagrams.teleop.evaluation import EVALUATION_SEEDS
 from intentsim.diagrams.teleop.hmm_recording import load_cli_scenario
+from intentsim.systems.shared.output_files import write_text
 
 
 def _seeds(text: str) -> tuple[int, ...]:
@@ -103,6 +104,6 @@ def run(args: argparse.Namespace) -> int:
     print(format_table(report))
     if args.json is not None:  # strict JSON: a number that is not one is null
         text = json.dumps(_finite(report), indent=2, allow_nan=False)
-        make_parent(args.json).write_text(text + "\n")
+        write_text(make_parent(args.json), text + "\n")
         print(f"wrote {args.json}")
     return 0

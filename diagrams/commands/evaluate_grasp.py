@@ -26,6 +26,7 @@ from intentsim.diagrams.prosthesis.dataset import (
 from intentsim.diagrams.shared import compute
 from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset
 from intentsim.systems.prosthesis.scene import DEFAULT_GRASP, DEFAULT_WIDTH
+from intentsim.systems.shared.output_files import write_text
 
 #: ``--scene`` names: a shipped world.
 SCENES = {"prosthesis": "paper", "paper": "paper", "surround": "surround"}
@@ -124,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
         for line in grasp.format_timing_choice(tuning):
             print(line)
     if args.json:
-        make_parent(args.json).write_text(json.dumps(result, indent=2))
+        write_text(make_parent(args.json), json.dumps(result, indent=2))
         print(f"wrote {args.json}")
     if args.figures:
         for path in grasp.write_figure(args.figures, runs, dataset, args.reach):

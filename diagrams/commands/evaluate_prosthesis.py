@@ -19,6 +19,7 @@ from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
 from intentsim.diagrams.shared import compute
 from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset
+from intentsim.systems.shared.output_files import write_text
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     result["test_dataset"] = str(args.test) if args.test else None
     print(evaluation.format_table(result))
     if args.json:
-        make_parent(args.json).write_text(json.dumps(result, indent=2))
+        write_text(make_parent(args.json), json.dumps(result, indent=2))
         print(f"wrote {args.json}")
     if args.figures:
         for path in evaluation.write_figures(args.figures, result, runs[args.estimator],

@@ -15,6 +15,7 @@ from intentsim.diagrams.commands.output_paths import (
 from intentsim.diagrams.shared import compute
 from intentsim.diagrams.teleop.evaluation import evaluate
 from intentsim.diagrams.teleop.hmm_recording import load_cli_scenario
+from intentsim.systems.shared.output_files import write_text
 from intentsim.systems.teleop.phase_hmm_bank import load_phase_bank
 
 
@@ -60,6 +61,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"{key:40s} " + (f"{value:.3f}" if math.isfinite(value) else "-"))
     if args.json is not None:  # strict JSON: a number that is not one is null
         text = json.dumps(_finite(report), indent=2, allow_nan=False)
-        make_parent(args.json).write_text(text + "\n")
+        write_text(make_parent(args.json), text + "\n")
         print(f"wrote {args.json}")
     return 0

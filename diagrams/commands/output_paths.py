@@ -2,20 +2,34 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 
 def check_output_file(path: Path | None, flag: str) -> None:
-    """A file ``flag`` may write: its folder exists (or can be made) and it is no folder."""
+    """A file ``flag`` may write: no folder, its folder exists (or can be made) and can be
+    written to. A device or pipe (``/dev/null``) is written straight, so only it must be
+    writable."""
     if path is None:
         return
     if path.is_dir():
         raise ValueError(f"{flag} {path}: is a directory")
-    parent = path.parent
-    while not parent.exists():  # the nearest existing ancestor must be a folder
+    if path.exists() and not path.resolve().is_file():
+        if not os.access(path, os.W_OK):
+            raise ValueError(f"{flag} {path}: cannot be written to")
+        return
+    parent = path.resolve().parent
+    while not parent.exists():  # the nearest existing ancestor must be a writable folder
         parent = parent.parent
-    if not parent.is_dir():
-        raise ValueError(f"{flag} {path}: {parent} is not a directory")
+    _check_writable_folder(parent, f"{flag} {path}")
+
+
+def _check_writable_folder(folder: Path, what: str) -> None:
+    if not folder.is_dir():
+        raise ValueError(f"{what}: {folder} is not a directory")
+    # os.access sees a read-only file system even as root (who may write anywhere else)
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ValueError(f"{what}: the folder {folder} is read-only")
 
 
 def make_parent(path: Path) -> Path:
@@ -26,5 +40,11 @@ def make_parent(path: Path) -> Path:
 
 def check_output_dir(path: Path | None, flag: str) -> None:
     """A folder ``flag`` may fill: it does not exist yet, or it is a folder."""
-    if path is not None and path.exists() and not path.is_dir():
+    if path is None:
+        return
+    if path.exists() and not path.is_dir():
         raise ValueError(f"{flag} {path}: exists and is not a directory")
+    folder = path
+    while not folder.exists():
+        folder = folder.parent
+    _check_writable_folder(folder, f"{flag} {path}")

@@ -19,6 +19,7 @@ from intentsim.diagrams.teleop.hmm_recording import (
     SEQUENCES_PER_PHASE,
     load_cli_scenario,
 )
+from intentsim.systems.shared.output_files import write_text
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         bank, report, _ = train(scenario, per_phase=args.sequences,
                                 progress=lambda m: print(m, flush=True), cluster=engine)
     bank.save(make_parent(out))
-    make_parent(json_path).write_text(json.dumps(report, indent=2) + "\n")
+    write_text(make_parent(json_path), json.dumps(report, indent=2) + "\n")
     for n, cell in report["cross_validation"].items():
         ranks = [c["transition_rank"] for c in cell["folds"]]
         print(f"{n} states: CV accuracy {cell['mean_accuracy']:.3f}, full rank "

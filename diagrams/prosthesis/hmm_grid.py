@@ -39,8 +39,6 @@ import dataclasses
 import hashlib
 import json
 import logging
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -53,7 +51,7 @@ from intentsim.diagrams.prosthesis.hmm_fit import (
 from intentsim.diagrams.prosthesis.hmm_scoring import DEFAULT_WARMUP
 from intentsim.diagrams.shared import compute
 from intentsim.diagrams.shared.folds import CV_MODES
-from intentsim.systems.shared.hmm_bank import default_file_mode
+from intentsim.systems.shared.output_files import write_text
 
 #: Version of the checkpoint cell files (part of every cell's fingerprint).
 CHECKPOINT_VERSION = 1
@@ -119,12 +117,8 @@ def _read_cell(path: Path, expected: str) -> dict:
 
 
 def write_json(path: Path, payload: dict) -> None:
-    """Write ``payload`` to ``path`` atomically, with a new file's usual mode."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(payload, f, indent=1)
-    os.chmod(tmp, default_file_mode())
-    os.replace(tmp, path)
+    """Write ``payload`` to ``path`` (:func:`~intentsim.systems.shared.output_files.write_text`)."""
+    write_text(path, json.dumps(payload, indent=1))
 
 
 def _cell_task(data, n_restarts, seed, n_folds, options, warmup, cv, checkpoint, expected,

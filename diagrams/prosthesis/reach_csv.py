@@ -57,6 +57,7 @@ import numpy as np
 
 from intentsim.systems.prosthesis.reach_dataset import DatasetError, ReachDataset, validate
 from intentsim.systems.prosthesis.scene import Scene
+from intentsim.systems.shared.output_files import open_output
 
 #: Required columns, in the order :func:`write_reach_csv` writes them.
 COLUMNS = ("reach", "subject", "label", "t", "x", "y", "z")
@@ -284,21 +285,15 @@ def write_reach_csv(dataset: ReachDataset, path: str | Path) -> int:
     Written atomically (a partial file never replaces a good one). Returns the
     number of data rows (frames). ``true_position`` is not written.
     """
-    path = Path(path)
-    tmp = path.with_name(path.name + ".partial")
-    try:
-        with open(tmp, "w", newline="", encoding="utf-8") as f:
-            writer = csv.writer(f, lineterminator="\n")
-            writer.writerow(COLUMNS + OPTIONAL_COLUMNS)
-            for r in range(dataset.num_reaches):
-                rows = dataset.rows(r)
-                constant = (str(r), str(int(dataset.subject[r])), str(int(dataset.label[r])))
-                t_arrive = _float_cell(dataset.t_arrive[r])
-                for t, (x, y, z) in zip(dataset.t[rows].tolist(), dataset.z[rows].tolist(),
-                                        strict=True):
-                    writer.writerow(constant + (_float_cell(t), _float_cell(x),
-                                                _float_cell(y), _float_cell(z), t_arrive))
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    with open_output(path, "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow(COLUMNS + OPTIONAL_COLUMNS)
+        for r in range(dataset.num_reaches):
+            rows = dataset.rows(r)
+            constant = (str(r), str(int(dataset.subject[r])), str(int(dataset.label[r])))
+            t_arrive = _float_cell(dataset.t_arrive[r])
+            for t, (x, y, z) in zip(dataset.t[rows].tolist(), dataset.z[rows].tolist(),
+                                    strict=True):
+                writer.writerow(constant + (_float_cell(t), _float_cell(x),
+                                            _float_cell(y), _float_cell(z), t_arrive))
     return int(dataset.t.size)

@@ -6,6 +6,8 @@ evaluation modules: runs without ``--figures`` never pay for it.
 
 from pathlib import Path
 
+from intentsim.systems.shared.output_files import open_output
+
 
 def pyplot():
     """``matplotlib.pyplot`` on the non-interactive Agg backend (no display needed)."""
@@ -20,6 +22,7 @@ def pyplot():
 def save_figure(fig, path: Path, dpi: int = 120) -> Path:
     """Lay out ``fig``, write it to ``path`` and free it; returns ``path``."""
     fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
+    with open_output(path, "wb") as f:
+        fig.savefig(f, dpi=dpi, format=Path(path).suffix.lstrip(".") or "png")
     pyplot().close(fig)
     return path

@@ -29,6 +29,8 @@ from typing import TypeVar
 from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.systems.analysis import Simulator
 
+from intentsim.systems.shared.output_files import open_output
+
 #: Recording rate: the visualisers' default publish rate, so each publish is one frame.
 DEFAULT_FRAMES_PER_SECOND = 30.0
 
@@ -101,7 +103,8 @@ def write_html(meshcat: Meshcat, path: str | Path) -> int:
     path = Path(path)
     data = meshcat.StaticHtml().encode("utf-8")
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(data)
+    with open_output(path, "wb") as f:
+        f.write(data)
     return len(data)
 
 

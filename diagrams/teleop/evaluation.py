@@ -75,6 +75,7 @@ from intentsim.diagrams.teleop.hmm_recording import (
     task_sequences,
 )
 from intentsim.diagrams.teleop.replay import replayed_run, scenario_bank
+from intentsim.systems.shared.output_files import write_text
 from intentsim.systems.teleop.admittance_haptic_interface import AdmittanceHapticInterface
 from intentsim.systems.teleop.operator_planning import PHASE_NAMES
 from intentsim.systems.teleop.phase_hmm_bank import DEFAULT_WINDOWS as PAPER_WINDOWS
@@ -480,7 +481,7 @@ def write_figures(directory: Path, results: dict, examples: dict | None = None,
                                      directory / "teleop_phase_traces.png"))
     if log is not None:
         path = directory / "teleop_positioning_event_log.txt"
-        path.write_text(format_event_log(log))
+        write_text(path, format_event_log(log))
         written.append(str(path))
     return written
 

@@ -131,6 +131,7 @@ import numpy as np
 
 from intentsim.systems.prosthesis import baseline_estimators_core as core
 from intentsim.systems.shared.npz_files import read_npz
+from intentsim.systems.shared.output_files import write_npz
 
 MODEL_FORMAT = "intentsim-goal-filter"
 MODEL_FORMAT_VERSION = 1
@@ -551,11 +552,7 @@ def save_goal_filter(model: GoalFilterModel, path: str | Path) -> Path:
     arrays = {"metadata": np.array(json.dumps(_metadata(model), sort_keys=True)),
               "weights": np.asarray(model.weights), "tta_coefficients":
               np.asarray(model.tta_coefficients)}
-    # Written beside it first: a partial file never replaces a good one.
-    partial = path.with_name(path.name + ".partial.npz")
-    np.savez_compressed(partial, **arrays)
-    partial.replace(path)
-    return path
+    return write_npz(path, arrays)
 
 
 def load_goal_filter(path: str | Path) -> GoalFilterModel:

@@ -31,6 +31,7 @@ import numpy as np
 
 from intentsim.systems.prosthesis.scene import Scene, SceneError, scene_from_yaml
 from intentsim.systems.shared.npz_files import NpzFileError, read_npz
+from intentsim.systems.shared.output_files import write_npz
 
 REQUIRED = ("t", "z", "offsets", "label", "subject", "t_arrive", "scene")
 
@@ -113,11 +114,9 @@ class ReachDataset:
                             self.scene_yaml, true)
 
     def save(self, path: str | Path) -> None:
-        """Write the ``.npz`` (atomically: a partial file never replaces a good one)."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".partial.npz")
-        np.savez_compressed(tmp, **self.arrays())
-        tmp.replace(path)
+        """Write the ``.npz`` (:func:`~intentsim.systems.shared.output_files.write_npz`:
+        a partial file never replaces a good one; links are written through)."""
+        write_npz(path, self.arrays())
 
 
 def validate(arrays: dict[str, np.ndarray], source: str = "<dataset>") -> ReachDataset:

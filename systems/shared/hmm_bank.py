@@ -34,9 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import re
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -48,6 +46,7 @@ from intentsim.systems.shared.hmm_forward import (
     HmmParameters,
 )
 from intentsim.systems.shared.npz_files import read_npz
+from intentsim.systems.shared.output_files import write_npz
 
 BANK_FORMAT = "intentsim-hmm-bank"
 BANK_FORMAT_VERSION = 1
@@ -212,23 +211,8 @@ def save_bank(bank: HmmBank, path) -> Path:
         else:
             arrays[f"k{k}_emissionprob"] = m.emissions.emissionprob
     arrays.update(bank.arrays)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        os.chmod(tmp, default_file_mode())  # mkstemp makes 0600; a model is for everyone
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_npz(path, arrays)
     return path
-
-
-def default_file_mode() -> int:
-    """What ``open(path, "w")`` would give a new file: 0o666 minus the umask."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
 
 
 class BankView:
