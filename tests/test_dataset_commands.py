@@ -66,7 +66,7 @@ def test_import_errors_are_value_or_os_errors(files, tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("reach,subject,label,t,x,y,z\n0,0,mug,0.0,0.1,0.2,0.3\n")
     with pytest.raises(ValueError, match=r"bad.csv: row 2, column 'label': 'mug'"):
-        run(dataset_import, [bad, "--scene", "prosthesis_scene.yaml", "--out", tmp_path / "x"])
+        run(dataset_import, [bad, "--scene", "prosthesis_scene.yaml", "--out", tmp_path / "x.npz"])
     with pytest.raises(OSError, match="no such file"):
         run(dataset_import, [files / "d.csv", "--scene", "nowhere.yaml", "--out",
                              tmp_path / "x.npz"])

@@ -17,6 +17,7 @@ import pytest
 
 from intentsim.diagrams.commands import cli
 from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
+from intentsim.diagrams.prosthesis.reach_csv import write_reach_csv
 from intentsim.models import model_path
 
 SCENE = model_path("prosthesis_scene.yaml").read_text()
@@ -120,6 +121,38 @@ def files(tmp_path_factory):
     text("bad_cell.csv", "reach,subject,label,t,x,y,z\n0,0,item1,0.0,0,0,0\n"
                          "0,0,item1,zero,0,0,0\n")
     text("figures_file", "not a folder")
+    # wrong data that looks right (issue 24): other units, other clocks, another scene
+    write_reach_csv(good, d / "good.csv")
+    out["good.csv"] = d / "good.csv"
+    header, *rows = (d / "good.csv").read_text().splitlines()
+    columns = header.split(",")
+
+    def transformed(name, change):
+        cells = [dict(zip(columns, row.split(","), strict=True)) for row in rows]
+        for cell in cells:
+            change(cell)
+        text(name, "\n".join([header] + [",".join(c[k] for k in columns) for c in cells]))
+
+    def scaled(keys, factor, shift=0.0):
+        def change(cell):
+            for key in keys:
+                if cell[key]:
+                    cell[key] = repr(float(cell[key]) * factor + shift)
+        return change
+
+    transformed("mm.csv", scaled("xyz", 1000.0))
+    transformed("ms.csv", scaled(("t", "t_arrive"), 1000.0))
+    transformed("epoch.csv", scaled(("t", "t_arrive"), 1.0, 1.7e9))
+    dataset("mm.npz", z=lambda z: z * 1000.0)
+    dataset("half_subject.npz", subject=lambda s: s + 0.5)
+    text("replay_mm.yaml", f"source: !Replay {{dataset: {d / 'mm.npz'}}}\n")
+    text("replay_other_scene.yaml", f"scene: surround_scene.yaml\nsource: !Replay "
+                                    f"{{dataset: {d / 'good.npz'}}}\n")
+    text("duplicate.yaml", "seed: 1\nduration: 2\nseed: 2\n")
+    text("fast_camera.yaml", "tracker: {frame_rate: 100000}\n")
+    text("far_item.yaml", "items:\n  - {name: a, position: [1.0e300, 0.06, -0.1]}\n"
+                          "  - {name: b, position: [0, 0.3, -0.1]}\nregion_radius: 0.05\n")
+    text("uses_far_item.yaml", f"scene: {d / 'far_item.yaml'}\n")
     return out
 
 
@@ -287,12 +320,38 @@ def _cases():
                                     "--config", str(f["bad_timing.yaml"])],
          "controller.timing"),
     ]
+
+    def imported(name, *extra, scene="prosthesis_scene.yaml", out="imp.npz"):
+        return lambda f: ["dataset", "import", str(f[name]), "--scene", scene, "--out",
+                          str(f["dir"] / out), *extra]
+
+    cases += [  # issue 24: wrong data that looks right, and early, named errors
+        ("import:millimetres", imported("mm.csv"), "positions in millimetres? x0.001"),
+        ("import:milliseconds", imported("ms.csv"), "times in milliseconds? x0.001"),
+        ("import:epoch", imported("epoch.csv"), "--rebase-time"),
+        ("import:other-scene", imported("good.csv", scene="surround_scene.yaml"),
+         "does not fit the scene"),
+        ("import:out-suffix", imported("good.csv", out="imp.txt"), "ends in .npz"),
+        ("dataset:millimetres", ev("--dataset", "mm.npz"), "mm.npz: the hands are"),
+        ("test:millimetres", ev(*good, "--test", "mm.npz"), "mm.npz: the hands are"),
+        ("dataset:float-subject", ev("--dataset", "half_subject.npz"), "integer ids"),
+        ("scenario:replay-millimetres", sim("replay_mm.yaml"), "unchecked: true"),
+        ("scenario:replay-other-scene", sim("replay_other_scene.yaml"),
+         "is not the scene source: !Replay"),
+        ("scenario:duplicate-key", sim("duplicate.yaml"), "'seed' appears twice"),
+        ("scenario:fast-camera", sim("fast_camera.yaml"), "tracker: frame_rate: 100000 Hz"),
+        ("scenario:far-item", sim("uses_far_item.yaml"), "within 100 m"),
+        ("cli:warmup-everything", ev(*good, "--warmup", "100000"), "--warmup: 100000 frames"),
+        ("train-teleop:out-suffix", lambda f: ["train", "teleop-hmm", "--out",
+                                               str(f["dir"] / "t.txt")], "ends in .npz"),
+    ]
     return cases
 
 
 CASES = _cases()
 #: Files a failed command must not leave behind.
-OUTPUTS = ("bank.npz", "d.txt", "zero.npz", "imp.npz", "a.npz", "b.npz", "out.csv", "t.npz")
+OUTPUTS = ("bank.npz", "d.txt", "zero.npz", "imp.npz", "imp.txt", "a.npz", "b.npz", "out.csv",
+           "t.npz", "t.txt")
 
 
 def test_the_table_is_large():

@@ -71,6 +71,23 @@ def test_a_full_device_is_an_error_naming_it_and_stays_a_device():
     assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
 
 
+@pytest.mark.skipif(not (os.path.exists("/dev/full")
+                         and stat.S_ISCHR(os.stat("/dev/full").st_mode)),
+                    reason="needs the /dev/full character device")
+def test_a_command_writing_to_a_full_device_says_which_file(tmp_path, capsys):
+    from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
+
+    generate_prosthesis_dataset(num_subjects=1, reaches_per_subject=2, seed=0).save(
+        tmp_path / "d.npz")
+    code = cli.main(["evaluate", "prosthesis", "--estimator", "nearest", "--no-baselines",
+                     "--jobs", "1", "--dataset", str(tmp_path / "d.npz"), "--json",
+                     "/dev/full"])
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert code == 2 and last == "intentsim: error: /dev/full: cannot write (No space left on " \
+                                 "device)"
+    assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
+
+
 def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
     path = tmp_path / "a.txt"
     path.write_text("good")

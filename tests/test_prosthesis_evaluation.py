@@ -40,8 +40,8 @@ def small_model(dataset, tmp_path_factory):
 def test_pf_table_carries_the_baselines_on_the_same_reaches(dataset):
     result, runs = evaluate(dataset, "pf")
     assert set(result["baselines"]) == {"nearest", "heading", "goal-inference"}
-    # the PF's T+Q is the largest declared warm-up, so every method is scored from frame 25
-    assert result["warmup"] == 25 == max(result["declared_warmup"].values())
+    # the evaluated method's warm-up (the PF's T+Q) is every method's
+    assert result["warmup"] == 25 == result["declared_warmup"]["pf"]
     for name in ("pf", *ev.BASELINES):
         assert [r["reach"] for r in runs[name]] == list(range(dataset.num_reaches))
     # Hand-counted from the runs: per reach, the share of frames from the basis's start
@@ -87,6 +87,24 @@ def test_early_prediction_reads_each_reach_at_its_fraction(dataset):
 def test_a_baseline_alone_uses_its_own_warmup(dataset):
     result, _ = evaluate(dataset, "nearest", baselines=())
     assert result["warmup"] == result["declared_warmup"]["nearest"] < 25
+
+
+def test_the_baselines_beside_a_method_do_not_change_its_number(dataset):
+    """The default warm-up is the evaluated method's own, not the largest of the table's
+    (nearest declares 0 frames, heading 5: with heading beside it nearest was scored from
+    frame 5)."""
+    alone, _ = evaluate(dataset, "nearest", baselines=())
+    beside, _ = evaluate(dataset, "nearest")
+    assert beside["declared_warmup"]["heading"] > beside["warmup"] == alone["warmup"]
+    assert beside["accuracy"] == alone["accuracy"]
+    heading, _ = evaluate(dataset, "heading", baselines=())
+    assert heading["accuracy"] != beside["baselines"]["heading"]["accuracy"]  # from frame 0
+
+
+def test_a_warmup_that_leaves_nothing_to_score_is_refused(dataset):
+    longest = int(np.diff(dataset.offsets).max())
+    with pytest.raises(ev.RequestError, match=f"longest reach has {longest}"):
+        evaluate(dataset, "nearest", warmup=longest, baselines=())
 
 
 def test_subject_cv_tests_every_reach_once_on_banks_that_never_saw_its_subject(

@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_output_file(args.csv, "--csv")
-    dataset = load_reach_dataset(args.dataset)
+    dataset = load_reach_dataset(args.dataset, checked=False)
     rows = write_reach_csv(dataset, make_parent(args.csv))
     note = "; true_position not exported" if dataset.true_position is not None else ""
     print(f"wrote {args.csv}: {rows} rows, {dataset.num_reaches} reaches, items "

@@ -36,9 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.out.suffix != ".npz":
-        raise ValueError(f"--out {args.out}: a dataset file ends in .npz")
-    check_output_file(args.out, "--out")
+    check_output_file(args.out, "--out", suffix=".npz")
     scene = ps.resolve_scene(args.scene)
     world = args.world
     if world is None:

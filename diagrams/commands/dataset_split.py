@@ -104,12 +104,12 @@ def run(args: argparse.Namespace) -> int:
     for a, b in (("--train", "--test"), ("D.npz", "--train"), ("D.npz", "--test")):
         if resolved[a] == resolved[b]:
             raise ValueError(f"{a} and {b} are the same file ({paths[b]})")
-    check_output_file(args.train, "--train")
-    check_output_file(args.test, "--test")
+    check_output_file(args.train, "--train", suffix=".npz")
+    check_output_file(args.test, "--test", suffix=".npz")
     option = "--test-subjects" if args.test_subjects is not None else "--train-subjects"
     listed = parse_subjects(args.test_subjects if args.test_subjects is not None
                             else args.train_subjects, option)
-    dataset = load_reach_dataset(args.dataset)
+    dataset = load_reach_dataset(args.dataset, checked=False)
     first, second = split_by_subjects(dataset, listed, str(args.dataset), option)
     train, test = (first, second) if option == "--test-subjects" else (second, first)
     train.save(make_parent(args.train))

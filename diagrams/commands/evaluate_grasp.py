@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from intentsim.diagrams.commands.output_paths import (
+    add_unchecked_argument,
     check_output_dir,
     check_output_file,
     make_parent,
@@ -57,6 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(estimate, kinematic, fused) included, on the training "
                              "subjects 0-7 (grid in grasp_evaluation.TUNING_GRID) and print "
                              "them")
+    add_unchecked_argument(parser)
     compute.add_arguments(parser, jobs_default=2, what="reaches")
 
 
@@ -101,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--folds must be >= 2, got {args.folds}")
     scenario = ps.load_prosthesis_scenario(args.config)
     if args.dataset is not None:
-        dataset = load_reach_dataset(args.dataset)
+        dataset = load_reach_dataset(args.dataset, checked=not args.unchecked)
         world = _world_of(dataset)
         dataset = _with_shipped_grasps(dataset, world, args.dataset)
     else:

@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 
 from intentsim.diagrams.commands.output_paths import (
+    add_unchecked_argument,
     check_output_dir,
     check_output_file,
     make_parent,
@@ -47,6 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "and goal-inference baselines on the same reaches)")
     parser.add_argument("--json", type=Path, help="write the table as JSON")
     parser.add_argument("--figures", type=Path, help="write PNG figures into this directory")
+    add_unchecked_argument(parser)
     compute.add_arguments(parser, jobs_default=2, what="reaches")
     parser.add_argument("--seed", type=int, default=0, help="fold shuffling / training seed")
 
@@ -56,9 +58,9 @@ def run(args: argparse.Namespace) -> int:
     check_output_file(args.json, "--json")
     check_output_dir(args.figures, "--figures")
     scenario = ps.load_prosthesis_scenario(args.config)
-    dataset = (load_reach_dataset(args.dataset) if args.dataset else
+    dataset = (load_reach_dataset(args.dataset, checked=not args.unchecked) if args.dataset else
                generate_prosthesis_dataset(seed=0, progress=True))
-    test = load_reach_dataset(args.test) if args.test else None
+    test = load_reach_dataset(args.test, checked=not args.unchecked) if args.test else None
     if args.trained_model is not None and not args.trained_model.is_file():
         raise ValueError(f"--trained-model {args.trained_model}: no such model file")
     try:
@@ -66,10 +68,10 @@ def run(args: argparse.Namespace) -> int:
             args.estimator, dataset, scenario, test=test, model=args.model,
             trained_model=args.trained_model, cv=args.cv, folds=args.folds, warmup=args.warmup,
             baselines=() if args.no_baselines else evaluation.BASELINES, seed=args.seed)
+        with engine:
+            result, runs = evaluation.evaluate(request, engine)
     except evaluation.RequestError as e:
         raise ValueError(e.as_option()) from None
-    with engine:
-        result, runs = evaluation.evaluate(request, engine)
     result["dataset"] = str(args.dataset) if args.dataset else "generated (seed 0)"
     result["test_dataset"] = str(args.test) if args.test else None
     print(evaluation.format_table(result))

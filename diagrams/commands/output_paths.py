@@ -6,12 +6,21 @@ import os
 from pathlib import Path
 
 
-def check_output_file(path: Path | None, flag: str) -> None:
+def add_unchecked_argument(parser) -> None:
+    """``--unchecked``: past the plausibility checks on recordings, for data a user means."""
+    parser.add_argument("--unchecked", action="store_true",
+                        help="skip the plausibility checks on the recordings (clock, units, "
+                             "scene fit) for data that really is so")
+
+
+def check_output_file(path: Path | None, flag: str, suffix: str | None = None) -> None:
     """A file ``flag`` may write: no folder, its folder exists (or can be made) and can be
-    written to. A device or pipe (``/dev/null``) is written straight, so only it must be
-    writable."""
+    written to; ``suffix``: its name ends so (``.npz`` for datasets and models). A device or
+    pipe (``/dev/null``) is written straight, so only it must be writable."""
     if path is None:
         return
+    if suffix is not None and path.suffix != suffix:
+        raise ValueError(f"{flag} {path}: must be a {suffix} file (its name ends in {suffix})")
     if path.is_dir():
         raise ValueError(f"{flag} {path}: is a directory")
     if path.exists() and not path.resolve().is_file():

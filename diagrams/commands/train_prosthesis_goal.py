@@ -16,7 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
+from intentsim.diagrams.commands.output_paths import (
+    add_unchecked_argument,
+    check_output_file,
+    make_parent,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,18 +29,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, type=Path, help="output model file (.npz)")
     parser.add_argument("--seed", type=int, default=0,
                         help="seed recorded with the model (the fit is deterministic) (0)")
+    add_unchecked_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     from intentsim.diagrams.prosthesis.goal_filter_fit import train_goal_filter
     from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset
 
-    if args.out.suffix != ".npz":
-        raise ValueError(f"--out {args.out}: a goal filter model file ends in .npz")
-    check_output_file(args.out, "--out")
+    check_output_file(args.out, "--out", suffix=".npz")
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
-    dataset = load_reach_dataset(args.dataset)
+    dataset = load_reach_dataset(args.dataset, checked=not args.unchecked)
     model = train_goal_filter(dataset, np.arange(dataset.num_reaches), seed=args.seed)
     training = dict(model.training)
     training["dataset"] = args.dataset.name

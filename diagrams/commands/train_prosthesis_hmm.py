@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from intentsim.diagrams.commands.output_paths import (
+    add_unchecked_argument,
     check_output_dir,
     check_output_file,
     make_parent,
@@ -62,6 +63,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "computes each cell (with --cluster: a directory every worker "
                              "sees at this path); a rerun skips the finished cells")
     parser.add_argument("--figures", type=Path, help="write Fig. 6-style PNGs here")
+    add_unchecked_argument(parser)
     compute.add_arguments(parser, jobs_default=1, what="grid cells")
     parser.add_argument("--seed", type=int, default=0, help="seed of folds and training (0)")
     parser.add_argument("--folds", type=int, default=5, help="cross-validation folds (5)")
@@ -75,8 +77,8 @@ def run(args: argparse.Namespace) -> int:
     if args.folds < 2:
         raise ValueError("--folds must be >= 2")
     engine = compute.from_args(args)
-    for path, flag in ((args.out, "--out"), (args.json, "--json")):
-        check_output_file(path, flag)
+    check_output_file(args.out, "--out", suffix=".npz")
+    check_output_file(args.json, "--json")
     for path, flag in ((args.checkpoint, "--checkpoint"), (args.figures, "--figures")):
         check_output_dir(path, flag)
     warmup = as_int(args.warmup, "--warmup", minimum=0)
@@ -85,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         grid = dataclasses.replace(grid, feature_sets=_feature_sets(args.feature_sets, grid))
     if args.restarts is not None:
         grid = dataclasses.replace(grid, n_restarts=as_int(args.restarts, "--restarts"))
-    dataset = load_reach_dataset(args.dataset)
+    dataset = load_reach_dataset(args.dataset, checked=not args.unchecked)
     data = ReachData.from_dataset(dataset)
     try:  # every fold must be trainable before the grid starts
         make_folds(args.cv, data.labels, data.subjects, args.folds, args.seed,

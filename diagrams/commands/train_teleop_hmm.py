@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_cli_scenario(args.scenario, args.motion_only)
     out = Path(args.out)
     json_path = Path(args.json) if args.json else out.with_suffix(".json")
-    check_output_file(out, "--out")
+    check_output_file(out, "--out", suffix=".npz")
     check_output_file(json_path, "--json")
     with engine:
         bank, report, _ = train(scenario, per_phase=args.sequences,

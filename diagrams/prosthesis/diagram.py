@@ -177,17 +177,35 @@ ESTIMATOR_FACTORIES: dict[type, Callable] = {
 
 
 def _replay_data(config: ps.Replay, scenario_dir: Path | None):
-    """The reach a ``!Replay`` source names (a relative path: from the scenario's folder)."""
+    """The reach a ``!Replay`` source names (a relative path: from the scenario's folder),
+    the scene its file was recorded in, and the file's path."""
     if not config.dataset:
         raise ValueError("source: !Replay needs a dataset file (dataset: FILE.npz)")
     path = Path(config.dataset)
     if scenario_dir is not None and not path.is_absolute() and (scenario_dir / path).is_file():
         path = scenario_dir / path
-    dataset = load_reach_dataset(path)
+    dataset = load_reach_dataset(path, checked=not config.unchecked)
     if not 0 <= config.reach < dataset.num_reaches:
         raise ValueError(f"source.reach: {config.reach} is out of range; {path} has "
                          f"reaches 0..{dataset.num_reaches - 1}")
-    return dataset.replay_data(config.reach)
+    return dataset.replay_data(config.reach), dataset.scene, path
+
+
+def _replay_scene(named: str | None, recorded_in: Scene, replayed: Path,
+                  scenario_dir: Path | None) -> Scene:
+    """The scene of a diagram replaying a file: the file's own unless the scenario names
+    one, which must then be the one the file was recorded in (else its labels and
+    positions would be read against another table)."""
+    if named is None:
+        return recorded_in
+    scene = ps.resolve_scene(named, scenario_dir)
+    if scene.item_names != recorded_in.item_names or not np.allclose(
+            scene.item_positions, recorded_in.item_positions, atol=1e-9):
+        raise ValueError(f"scene: {named} (items {list(scene.item_names)}) is not the scene "
+                         f"source: !Replay {replayed} was recorded in (items "
+                         f"{list(recorded_in.item_names)}); leave scene: out to use the "
+                         "file's own")
+    return scene
 
 
 def make_estimator(config, scene: Scene, period: float, seed: int):
@@ -207,6 +225,10 @@ def build_prosthesis_diagram(scenario: ps.ProsthesisScenario, *, scene: Scene | 
     memory; ``meshcat`` adds the visualiser.
     """
     scenario.validate()
+    if isinstance(scenario.source, ps.Replay) and replay_data is None:
+        replay_data, recorded_in, replayed = _replay_data(scenario.source, scenario_dir)
+        if scene is None:
+            scene = _replay_scene(scenario.scene, recorded_in, replayed, scenario_dir)
     if scene is None:
         scene = ps.resolve_scene(scenario.scene, scenario_dir)
     period = scenario.tracker.period
@@ -227,8 +249,6 @@ def build_prosthesis_diagram(scenario: ps.ProsthesisScenario, *, scene: Scene | 
 
     tracker = None
     if isinstance(scenario.source, ps.Replay):
-        if replay_data is None:
-            replay_data = _replay_data(scenario.source, scenario_dir)
         times, positions, label, t_arrive, true_positions = replay_data
         if not 0 <= label < scene.num_items:
             raise ValueError(f"replayed label {label} out of range for {scene.num_items} items")

@@ -29,10 +29,13 @@ output (the HMM as it was trained: the moving average is one of its feature
 sets, O(2)).
 
 Warm-up: the first ``warmup`` frames of every reach are excluded for every
-method of a table (default: the largest warm-up the compared methods declare,
-``warmup_frames`` of their systems: the PF's T+Q = 25, the HMM's
-``undecided_steps``, a baseline's frames); reaches with no frame left are
-counted and named (``excluded_reaches``), never silently dropped. A warm-up
+method of a table (default: the warm-up the evaluated estimator declares,
+``warmup_frames`` of its system: the PF's T+Q = 25, the HMM's
+``undecided_steps``, pf3d's 5, a baseline's frames; so a method's number does
+not depend on which baselines are compared beside it, and ``--estimator X``
+alone prints X's row of any table with ``--warmup`` as shown there). A warm-up
+that leaves no reach a frame to score is refused; reaches with no frame left
+are counted and named (``excluded_reaches``), never silently dropped. A warm-up
 shorter than a method's own counts its undecided frames as wrong (the PF cannot
 answer before T+Q samples); the HMM, whose silence is only a convention, is
 run with ``undecided_steps`` equal to a warm-up given explicitly.
@@ -419,7 +422,10 @@ def evaluate(request: EvaluationRequest,
         chosen.estimator = dataclasses.replace(chosen.estimator,
                                                model=str(request.trained_model))
     declared = {name: declared_warmup(s, scored.scene) for name, s in scenarios.items()}
-    warmup = max(declared.values()) if request.warmup is None else int(request.warmup)
+    warmup = declared[request.estimator] if request.warmup is None else int(request.warmup)
+    if len(excluded_reaches(scored, warmup)) == scored.num_reaches:
+        raise RequestError("warmup", f"{warmup} frames leave no frame to score: the longest "
+                           f"reach has {int(np.diff(scored.offsets).max())}")
     if request.warmup is not None and "hmm" in scenarios:
         # The HMM's silence is a convention, not a need (it scores from its first sample):
         # a given warm-up is when it starts to answer. The PF's T+Q is structural.

@@ -57,10 +57,12 @@ class ReachingHuman:
 
 @dataclasses.dataclass
 class Replay:
-    """Source: reach ``reach`` of a reach dataset file, replayed (tracker bypassed)."""
+    """Source: reach ``reach`` of a reach dataset file, replayed (tracker bypassed);
+    ``unchecked``: past the file's plausibility checks (clock, units, scene fit)."""
 
     dataset: str = ""
     reach: int = 0
+    unchecked: bool = False
 
 
 @dataclasses.dataclass
@@ -195,6 +197,9 @@ class NoController:
     """No controller and no hand (the default: the diagram before issue 15)."""
 
 
+#: The paper's scene: a scenario's scene when it names none and replays no file.
+DEFAULT_SCENE = "prosthesis_scene.yaml"
+
 Source = Union[ReachingHuman, Replay]
 Prefilter = Union[MovingAverage, SavitzkyGolay, NoPrefilter]
 Estimator = Union[ParticleFilter, ParticleFilter3D, HmmBank, NearestItem, Heading,
@@ -204,7 +209,9 @@ Controller = Union[GraspController, NoController]
 
 @dataclasses.dataclass
 class ProsthesisScenario:
-    scene: str = "prosthesis_scene.yaml"
+    #: A path or a shipped scene's name; None: a ``!Replay`` file's own scene, else
+    #: :data:`DEFAULT_SCENE`. A named scene a replayed file was not recorded in is refused.
+    scene: str | None = None
     seed: int = 0
     source: Source = dataclasses.field(default_factory=ReachingHuman)
     tracker: TrackerParams = dataclasses.field(default_factory=TrackerParams)
@@ -258,11 +265,13 @@ def load_prosthesis_scenario(path: str | Path | None = None,
     return scenario
 
 
-def resolve_scene(name: str, relative_to: Path | None = None) -> Scene:
+def resolve_scene(name: str | None, relative_to: Path | None = None) -> Scene:
     """A scene from a path, or by the name of a scene shipped in ``intentsim.models``:
     its file name (``surround_scene.yaml``) or its short name (``surround`` for
     ``surround_scene.yaml``, ``prosthesis`` for the paper's ``prosthesis_scene.yaml``).
-    A file on disk wins over a shipped scene of the same name."""
+    A file on disk wins over a shipped scene of the same name; None is
+    :data:`DEFAULT_SCENE`."""
+    name = DEFAULT_SCENE if name is None else name
     candidates = [Path(name)]
     if relative_to is not None:
         candidates.insert(0, relative_to / name)

@@ -12,6 +12,8 @@ from typing import TypeVar
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
+from intentsim.systems.shared.yaml_loader import StrictLoader
+
 T = TypeVar("T")
 
 
@@ -38,8 +40,9 @@ def resolve_annotations(schema: type) -> type:
     return schema
 
 
-class _TagTolerantLoader(yaml.SafeLoader):
-    """Safe YAML loader that keeps ``!Tag {...}`` nodes as ``(tag, value)``."""
+class _TagTolerantLoader(StrictLoader):
+    """:class:`~intentsim.systems.shared.yaml_loader.StrictLoader` that keeps
+    ``!Tag {...}`` nodes as ``(tag, value)``."""
 
 
 def _construct_tagged(loader, tag_suffix, node):

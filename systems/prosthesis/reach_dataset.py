@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from intentsim.systems.prosthesis.recording_checks import check_recording
 from intentsim.systems.prosthesis.scene import Scene, SceneError, scene_from_yaml
 from intentsim.systems.shared.npz_files import NpzFileError, read_npz
 from intentsim.systems.shared.output_files import write_npz
@@ -73,6 +74,13 @@ class ReachDataset:
         rows = self.rows(r)
         true = None if self.true_position is None else self.true_position[rows]
         return self.t[rows], self.z[rows], int(self.label[r]), float(self.t_arrive[r]), true
+
+    def rebased(self) -> ReachDataset:
+        """The same reaches with each one's times (and ``t_arrive``) counted from its
+        first frame: for a recording stamped with a clock's time."""
+        first = self.t[self.offsets[:-1]]
+        t = self.t - np.repeat(first, np.diff(self.offsets))
+        return dataclasses.replace(self, t=t, t_arrive=self.t_arrive - first)
 
     def arrays(self) -> dict[str, np.ndarray]:
         out = {"t": self.t, "z": self.z, "offsets": self.offsets, "label": self.label,
@@ -156,6 +164,13 @@ def validate(arrays: dict[str, np.ndarray], source: str = "<dataset>") -> ReachD
             fail(f"{name} must have shape ({num},) (one per reach), got {arr.shape}")
     if not np.issubdtype(label.dtype, np.integer):
         fail("label must be integers")
+    if not (np.issubdtype(subject.dtype, np.integer) or (
+            np.issubdtype(subject.dtype, np.floating) and np.all(np.isfinite(subject))
+            and np.all(subject == np.round(subject)))):
+        bad = np.flatnonzero(~np.isfinite(subject) | (subject != np.round(subject))) \
+            if np.issubdtype(subject.dtype, np.number) else [0]
+        fail(f"subject must be integer ids (subject of reach {bad[0]} is "
+             f"{subject[bad[0]]})")
     bad = np.flatnonzero((label < 0) | (label >= scene.num_items))
     if bad.size:
         fail(f"label of reach {bad[0]} is {label[bad[0]]}, outside 0..{scene.num_items - 1}")
@@ -186,10 +201,16 @@ def validate(arrays: dict[str, np.ndarray], source: str = "<dataset>") -> ReachD
                         subject.astype(np.int64), t_arrive, scene, scene_yaml, true)
 
 
-def load_reach_dataset(path: str | Path) -> ReachDataset:
-    """Load and validate a reach dataset file (``allow_pickle=False``)."""
+def load_reach_dataset(path: str | Path, *, checked: bool = True) -> ReachDataset:
+    """Load and validate a reach dataset file (``allow_pickle=False``); ``checked``: and
+    refuse one that cannot be what it says
+    (:func:`~intentsim.systems.prosthesis.recording_checks.check_recording`: clock,
+    units, scene)."""
     try:
         arrays = read_npz(path, "dataset")
     except NpzFileError as e:
         raise DatasetError(str(e)) from None
-    return validate(arrays, str(path))
+    dataset = validate(arrays, str(path))
+    if checked:
+        check_recording(dataset, str(path))
+    return dataset

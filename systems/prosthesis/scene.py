@@ -60,11 +60,15 @@ import math
 import numpy as np
 import yaml
 
+from intentsim.systems.shared.yaml_loader import load_yaml
+
 
 class SceneError(ValueError):
     """A scene description that cannot be used (malformed or degenerate)."""
 
 
+#: Largest coordinate (m) of a scene's points and vectors.
+MAX_COORDINATE = 100.0
 #: Items closer than this (metres) are "on top of each other".
 COINCIDENT_TOLERANCE = 1e-6
 #: The number of items a scene may hold (issue 12: K from 2 to 12).
@@ -225,6 +229,9 @@ def _vector3(value, what: str) -> np.ndarray:
         raise SceneError(f"{what} must be three numbers, got {value!r}") from e
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         raise SceneError(f"{what} must be three finite numbers, got {value!r}")
+    if np.abs(v).max() > MAX_COORDINATE:  # squared distances of 1e300 overflow
+        raise SceneError(f"{what} must lie within {MAX_COORDINATE:g} m of the origin (a scene "
+                         f"is a table or a room, in metres), got {value!r}")
     return v
 
 
@@ -376,7 +383,7 @@ def scene_from_dict(data, source: str = "<scene>") -> Scene:
 def scene_from_yaml(text: str, source: str = "<scene>") -> Scene:
     """Parse scene YAML text; errors name ``source``."""
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
     except yaml.YAMLError as e:
         one_line = " ".join(str(e).split())  # error messages are one line (the CLI's rule)
         raise SceneError(f"{source}: malformed YAML: {one_line}") from None

@@ -35,6 +35,10 @@ import dataclasses
 
 import numpy as np
 
+#: Highest camera rate (Hz): each frame's stages (prefilter, estimator, controller, hand,
+#: visualiser) run 1-5 ms after its sample, so a frame must last longer than 5 ms.
+MAX_FRAME_RATE = 150.0
+
 
 @dataclasses.dataclass
 class TrackerParams:
@@ -89,6 +93,10 @@ class TrackerParams:
             raise ValueError(f"tracker: {message}")
         if not np.isfinite(self.frame_rate) or self.frame_rate <= 0:
             bad(f"frame_rate must be > 0, got {self.frame_rate}")
+        if self.frame_rate > MAX_FRAME_RATE:
+            bad(f"frame_rate: {self.frame_rate:g} Hz gives frames {self.period:.3g} s apart, "
+                "shorter than the 5 ms a frame's stages take after the camera sample "
+                f"(prefilter to visualiser): at most {MAX_FRAME_RATE:g} Hz")
         if not 0 <= self.latency < 10:
             bad(f"latency must be in [0, 10) s, got {self.latency}")
         if len(self.bias) != 3 or len(self.noise_std) != 3 or len(self.jitter_std) != 3:
