@@ -141,6 +141,30 @@ def test_test_file_trains_on_the_dataset_and_scores_the_test_set(dataset, small_
     result, runs = evaluate(train, "hmm", model=small_model, test=test, warmup=5)
     assert result["n_reaches"] == 4 and result["warmup"] == 5
     assert all(len(r) == 4 for r in runs.values())
+    assert result["trained_on_test"] is False and result["reaches_in_training"] == 0
+    assert "warning" not in ev.format_table(result)
+
+
+def test_scoring_a_model_on_reaches_it_was_trained_on_is_said(dataset, small_model, tmp_path):
+    """By the reach fingerprints the training commands record: the same file, a split of
+    it, or the training file given again as --test."""
+    train = dataset.subset(range(8))
+    train.save(tmp_path / "train.npz")
+    dataset.save(tmp_path / "all.npz")
+    model = tmp_path / "goal.npz"
+    assert cli.main(["train", "prosthesis-goal", "--dataset", str(tmp_path / "train.npz"),
+                     "--out", str(model)]) == 0
+    result, _ = evaluate(dataset, "goal-filter", trained_model=model, baselines=())
+    assert result["trained_on_test"] is True and result["reaches_in_training"] == 8
+    assert ev.format_table(result).startswith("warning: 8 of 12 scored reaches are in the "
+                                              "model's training set")
+    held_out, _ = evaluate(dataset.subset(range(8, 12)), "goal-filter", trained_model=model,
+                           baselines=())
+    assert held_out["trained_on_test"] is False
+    again, _ = evaluate(train, "goal-filter", test=train, baselines=())
+    assert again["trained_on_test"] is True and again["reaches_in_training"] == 8
+    untracked, _ = evaluate(dataset, "hmm", trained_model=small_model, baselines=())
+    assert untracked["trained_on_test"] is None  # a bank that recorded no fingerprints
 
 
 @pytest.mark.parametrize("kwargs, field, message", [

@@ -43,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
     model = train_goal_filter(dataset, np.arange(dataset.num_reaches), seed=args.seed)
     training = dict(model.training)
     training["dataset"] = args.dataset.name
+    training["reach_fingerprints"] = dataset.reach_fingerprints()
     training["command"] = (f"intentsim train prosthesis-goal --dataset {args.dataset.name} "
                            f"--out {args.out.name} --seed {args.seed}")
     model = dataclasses.replace(model, training=training)

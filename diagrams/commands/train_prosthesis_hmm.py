@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
         "selection_tolerance": args.tolerance, "n_folds": args.folds, "cv": args.cv,
         "warmup": warmup,
         "cv_test_error": chosen["test_error"], "cv_train_error": chosen["train_error"],
-        "cv_folds": chosen["folds"],
+        "cv_folds": chosen["folds"], "reach_fingerprints": dataset.reach_fingerprints(),
     })
     bank = bank.with_training(training)
     bank.save(make_parent(args.out))

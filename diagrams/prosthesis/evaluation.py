@@ -49,6 +49,7 @@ worker processes or a Dask cluster), passed down to every method, in chunks of 4
 from __future__ import annotations
 
 import dataclasses
+import json
 import sys
 import tempfile
 import time
@@ -73,6 +74,7 @@ from intentsim.systems.prosthesis.goal_filter_core import load_goal_filter
 from intentsim.systems.prosthesis.hmm_features import CANDIDATE_FEATURE_SET
 from intentsim.systems.prosthesis.item_hmm_bank import load_item_bank
 from intentsim.systems.prosthesis.reach_dataset import ReachDataset
+from intentsim.systems.shared.npz_files import read_npz
 
 #: CLI name -> (estimator schema, reads the raw tracker output rather than the prefilter).
 METHODS: dict[str, tuple[type, bool]] = {
@@ -405,6 +407,25 @@ def trained_runs(request: EvaluationRequest, scenario: ps.ProsthesisScenario,
     return runs, {**config, "folds": len(fold_sets)}
 
 
+def reaches_in_training(request: EvaluationRequest) -> int | None:
+    """How many of the scored reaches the scored model was trained on: a ``trained_model``
+    by the reach fingerprints its training recorded (None if it recorded none: a model
+    from before they were), a ``test`` file by the dataset it is trained on; None where
+    nothing is trained on a file (cross-validation folds are disjoint by construction)."""
+    if request.trained_model is not None:
+        try:
+            meta = json.loads(str(read_npz(request.trained_model, "model")["metadata"][()]))
+            seen = meta["training"]["reach_fingerprints"]
+        except (KeyError, TypeError, ValueError):
+            return None
+    elif request.test is not None and request.estimator in TRAINERS:
+        seen = request.dataset.reach_fingerprints()
+    else:
+        return None
+    seen = set(seen)
+    return sum(f in seen for f in request.scored.reach_fingerprints())
+
+
 def evaluate(request: EvaluationRequest,
              engine: compute.Engine | None = None) -> tuple[dict, dict[str, list[dict]]]:
     """Score the request's estimator and baselines on the same reaches from the same frame,
@@ -446,13 +467,16 @@ def evaluate(request: EvaluationRequest,
     tables = {name: score_runs(runs[name], scored, skip=warmup,
                                has_tta=name not in ("hmm", "nearest")) for name in methods}
     excluded = excluded_reaches(scored, warmup)
+    overlap = reaches_in_training(request)
     result = {"estimator": request.estimator, "n_reaches": scored.num_reaches,
               **tables[request.estimator],
               "warmup": warmup, "declared_warmup": declared,
               "cv": None if request.held_out else (request.cv or CV_DEFAULT),
               "n_excluded": len(excluded), "excluded_reaches": excluded,
               "baselines": {name: tables[name] for name in methods[1:]}, **extra,
-              "wall_time_s": time.perf_counter() - start, "jobs": jobs}
+              "wall_time_s": time.perf_counter() - start, "jobs": jobs,
+              "trained_on_test": None if overlap is None else overlap > 0,
+              "reaches_in_training": overlap}
     return result, runs
 
 
@@ -467,6 +491,10 @@ def format_table(result: dict) -> str:
              + f" ({result['wall_time_s']:.1f} s)",
              f"{'method':<16}" + "".join(f"{'acc ' + b + '%':>9}" for b in bases)
              + "".join(f"{'nRMSE ' + b + '%':>12}" for b in bases)]
+    if result.get("trained_on_test"):
+        lines.insert(0, f"warning: {result['reaches_in_training']} of {result['n_reaches']} "
+                        "scored reaches are in the model's training set: these numbers are "
+                        "not held out")
     for name, table in rows:
         acc = "".join(f"{table['accuracy'][b]:9.3f}" if table["accuracy"][b] is not None
                       else f"{'-':>9}" for b in bases)

@@ -25,6 +25,7 @@ array              shape     meaning
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -74,6 +75,19 @@ class ReachDataset:
         rows = self.rows(r)
         true = None if self.true_position is None else self.true_position[rows]
         return self.t[rows], self.z[rows], int(self.label[r]), float(self.t_arrive[r]), true
+
+    def reach_fingerprints(self) -> list[str]:
+        """One short hash per reach (its times, measurements and label; 16 hex digits):
+        how a model's training records the reaches it saw, so scoring it on any of them
+        again (the same file, a split of it, a copy) can be said."""
+        out = []
+        for r in range(self.num_reaches):
+            rows = self.rows(r)
+            digest = hashlib.sha256(np.ascontiguousarray(self.t[rows]).tobytes())
+            digest.update(np.nan_to_num(self.z[rows], nan=-1e300).tobytes())
+            digest.update(int(self.label[r]).to_bytes(8, "little", signed=True))
+            out.append(digest.hexdigest()[:16])
+        return out
 
     def rebased(self) -> ReachDataset:
         """The same reaches with each one's times (and ``t_arrive``) counted from its
