@@ -153,6 +153,9 @@ def files(tmp_path_factory):
     text("far_item.yaml", "items:\n  - {name: a, position: [1.0e300, 0.06, -0.1]}\n"
                           "  - {name: b, position: [0, 0.3, -0.1]}\nregion_radius: 0.05\n")
     text("uses_far_item.yaml", f"scene: {d / 'far_item.yaml'}\n")
+    text("particles1e9.yaml", "estimator: !ParticleFilter {num_particles: 1000000000}\n")
+    text("particles1e7.yaml", "estimator: !ParticleFilter {num_particles: 10000000}\n")
+    text("teleop_forever.yaml", "duration: 1.0e9\n")
     return out
 
 
@@ -342,6 +345,15 @@ def _cases():
         ("scenario:fast-camera", sim("fast_camera.yaml"), "tracker: frame_rate: 100000 Hz"),
         ("scenario:far-item", sim("uses_far_item.yaml"), "within 100 m"),
         ("cli:warmup-everything", ev(*good, "--warmup", "100000"), "--warmup: 100000 frames"),
+        ("limits:memory", sim("particles1e9.yaml"), "559 GiB"),
+        ("limits:time", sim("particles1e7.yaml"), "--no-limits"),
+        ("limits:evaluate", ev(*good, "--config", "particles1e7.yaml", estimator="pf"),
+         "pf on"),
+        ("limits:grasp", lambda f: ["evaluate", "grasp", "--dataset", str(f["good.npz"]),
+                                    "--config", str(f["particles1e7.yaml"])], "--no-limits"),
+        ("limits:teleop", sim("teleop_forever.yaml", "teleop"), "duration: 1e+09 s"),
+        ("limits:assistance", lambda f: ["evaluate", "assistance", "--duration", "1e6"],
+         "--no-limits"),
         ("train-teleop:out-suffix", lambda f: ["train", "teleop-hmm", "--out",
                                                str(f["dir"] / "t.txt")], "ends in .npz"),
     ]

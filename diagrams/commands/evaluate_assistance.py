@@ -15,7 +15,7 @@ from intentsim.diagrams.commands.output_paths import (
     check_output_file,
     make_parent,
 )
-from intentsim.diagrams.shared import compute
+from intentsim.diagrams.shared import budget, compute
 from intentsim.diagrams.teleop import scenario as ts
 from intentsim.diagrams.teleop.assistance_evaluation import (
     CONDITIONS,
@@ -61,6 +61,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=_duration, default=60.0,
                         help="simulated seconds per run (default 60)")
     compute.add_arguments(parser, jobs_default=1, what="simulated runs")
+    budget.add_argument(parser)
 
 
 def format_table(report: dict) -> str:
@@ -95,6 +96,9 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_cli_scenario(str(args.scenario) if args.scenario else None)
     check_output_file(args.json, "--json")
     check_output_dir(args.figures, "--figures")
+    runs = len(args.seeds) * len(CONDITIONS)
+    budget.check_teleop(f"--duration {args.duration:g} s x {runs} runs",
+                        args.duration * runs / engine.jobs, allowed=args.no_limits)
     assistance = (scenario.assistance if isinstance(scenario.assistance, ts.PhaseAssistance)
                   else DEFAULT_ASSISTANCE)
     with engine:

@@ -24,7 +24,7 @@ from intentsim.diagrams.prosthesis.dataset import (
     WORLDS,
     generate_prosthesis_dataset,
 )
-from intentsim.diagrams.shared import compute
+from intentsim.diagrams.shared import budget, compute
 from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset
 from intentsim.systems.prosthesis.scene import DEFAULT_GRASP, DEFAULT_WIDTH
 from intentsim.systems.shared.output_files import write_text
@@ -60,6 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "them")
     add_unchecked_argument(parser)
     compute.add_arguments(parser, jobs_default=2, what="reaches")
+    budget.add_argument(parser)
 
 
 def _world_of(dataset) -> str:
@@ -115,7 +116,8 @@ def run(args: argparse.Namespace) -> int:
     with engine:
         try:
             result, runs = grasp.evaluate(dataset, scenario, methods, world=world,
-                                          folds=args.folds, seed=args.seed, engine=engine)
+                                          folds=args.folds, seed=args.seed, engine=engine,
+                                          limits=not args.no_limits)
         except evaluation.RequestError as e:
             raise ValueError(e.as_option()) from None
     result["dataset"] = str(args.dataset) if args.dataset else "generated (seed 0)"

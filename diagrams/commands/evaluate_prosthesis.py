@@ -18,7 +18,7 @@ from intentsim.diagrams.commands.output_paths import (
 from intentsim.diagrams.prosthesis import evaluation
 from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
-from intentsim.diagrams.shared import compute
+from intentsim.diagrams.shared import budget, compute
 from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset
 from intentsim.systems.shared.output_files import write_text
 
@@ -50,6 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--figures", type=Path, help="write PNG figures into this directory")
     add_unchecked_argument(parser)
     compute.add_arguments(parser, jobs_default=2, what="reaches")
+    budget.add_argument(parser)
     parser.add_argument("--seed", type=int, default=0, help="fold shuffling / training seed")
 
 
@@ -67,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
         request = evaluation.EvaluationRequest(
             args.estimator, dataset, scenario, test=test, model=args.model,
             trained_model=args.trained_model, cv=args.cv, folds=args.folds, warmup=args.warmup,
-            baselines=() if args.no_baselines else evaluation.BASELINES, seed=args.seed)
+            baselines=() if args.no_baselines else evaluation.BASELINES, seed=args.seed,
+            limits=not args.no_limits)
         with engine:
             result, runs = evaluation.evaluate(request, engine)
     except evaluation.RequestError as e:

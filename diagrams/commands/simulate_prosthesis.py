@@ -10,12 +10,18 @@ import numpy as np
 from intentsim.diagrams.commands import meshcat_options
 from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
+from intentsim.diagrams.shared import budget
 from intentsim.systems.prosthesis.scene import GRASPS
+
+#: Simulated seconds taken for ``duration: 0`` (until the reach ends) in the estimate:
+#: longer than any reach of the simulated worlds (at most ~4 s, then back at rest).
+UNTIL_THE_END = 10.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", type=Path, help="scenario YAML (default: built-in defaults)")
     meshcat_options.add_arguments(parser)
+    budget.add_argument(parser)
     parser.add_argument("--every", type=int, default=5, help="print every N-th frame (5)")
 
 
@@ -67,6 +73,10 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--every must be >= 1 (print every N-th frame), got {args.every}")
     meshcat_options.check(args)
     scenario = ps.load_prosthesis_scenario(args.scenario)
+    seconds = scenario.duration or UNTIL_THE_END
+    budget.check_estimator(f"estimator: {type(scenario.estimator).__name__} over {seconds:g} s",
+                           scenario.estimator, seconds * scenario.tracker.frame_rate,
+                           allowed=args.no_limits)
     scenario_dir = args.scenario.parent if args.scenario else None
     wanted = meshcat_options.wants_meshcat(args) or scenario.meshcat
     meshcat = meshcat_options.make(args) if wanted else None

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from intentsim.diagrams.commands import meshcat_options
+from intentsim.diagrams.shared import budget
 from intentsim.diagrams.teleop import scenario as ts
 from intentsim.diagrams.teleop.diagram import (
     TeleopRun,
@@ -28,6 +29,7 @@ _LETTERS = {-1: "?", 0: "T", 1: "P"}
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", type=Path, help="scenario YAML (default: the shipped one)")
     meshcat_options.add_arguments(parser)
+    budget.add_argument(parser)
 
 
 def _timeline(times: np.ndarray, phase: np.ndarray, end: float) -> str:
@@ -93,6 +95,8 @@ def format_run(run: TeleopRun) -> str:
 def run(args: argparse.Namespace) -> int:
     meshcat_options.check(args)
     scenario = ts.load_teleop_scenario(args.scenario or model_path("teleop_scenario.yaml"))
+    budget.check_teleop(f"duration: {scenario.duration:g} s", scenario.duration,
+                        allowed=args.no_limits)
     scenario_dir = args.scenario.parent if args.scenario else None
     meshcat = meshcat_options.make(args) if meshcat_options.wants_meshcat(args) else None
     built = build_teleop_diagram(scenario, meshcat=meshcat, scenario_dir=scenario_dir)

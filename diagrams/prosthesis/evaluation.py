@@ -67,7 +67,7 @@ from intentsim.diagrams.prosthesis.diagram import (
 )
 from intentsim.diagrams.prosthesis.goal_filter_fit import train_goal_filter
 from intentsim.diagrams.prosthesis.hmm_fit import train_bank
-from intentsim.diagrams.shared import compute
+from intentsim.diagrams.shared import budget, compute
 from intentsim.diagrams.shared.figures import pyplot, save_figure
 from intentsim.diagrams.shared.folds import make_folds
 from intentsim.systems.prosthesis.goal_filter_core import load_goal_filter
@@ -279,8 +279,9 @@ class EvaluationRequest:
     (default ``item``, 5) where neither ``test`` nor ``trained_model`` holds the reaches
     out. A ``test`` set of another scene is accepted for the layout-free methods (the
     goal filter, an O(5) HMM) only. ``warmup``: the frames excluded at the start of every
-    reach for every method (default: the largest the methods declare); ``seed``: the
-    folds' shuffling and the training.
+    reach for every method (default: the evaluated estimator's own); ``limits``: refuse a
+    run estimated above :mod:`~intentsim.diagrams.shared.budget`'s limits (particles x
+    frames); ``seed``: the folds' shuffling and the training.
     """
 
     estimator: str
@@ -292,6 +293,8 @@ class EvaluationRequest:
     cv: str | None = None
     folds: int = 5
     warmup: int | None = None
+    #: Refuse a run estimated above the memory and time limits (:mod:`budget`).
+    limits: bool = True
     baselines: tuple[str, ...] = BASELINES
     seed: int = 0
 
@@ -334,6 +337,10 @@ class EvaluationRequest:
                            self.folds, self.seed, self.dataset.scene.num_items)
             except ValueError as e:
                 raise RequestError("folds", str(e)) from None
+        frames = int(self.scored.t.size)
+        for name in self.methods if self.limits else ():
+            budget.check_estimator(f"{name} on {frames} frames",
+                                   method_scenario(name, self.scenario).estimator, frames)
 
     def _layout_free(self) -> bool:
         """Whether the estimator trains on one scene and runs on any (the goal filter, an

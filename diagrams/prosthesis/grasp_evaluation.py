@@ -115,7 +115,7 @@ import numpy as np
 
 from intentsim.diagrams.prosthesis import evaluation
 from intentsim.diagrams.prosthesis import scenario as ps
-from intentsim.diagrams.shared import compute
+from intentsim.diagrams.shared import budget, compute
 from intentsim.diagrams.shared.figures import pyplot, save_figure
 from intentsim.systems.prosthesis import grasp_controller_core as controller_core
 from intentsim.systems.prosthesis import prosthetic_hand_core as hand_core
@@ -371,13 +371,18 @@ def format_timing_choice(tuning: dict) -> list[str]:
 
 def evaluate(dataset: ReachDataset, scenario: ps.ProsthesisScenario, methods=METHODS, *,
              world: str = "custom", folds: int = 5, seed: int = 0,
-             engine: compute.Engine | None = None) -> tuple[dict, dict[str, list[dict]]]:
+             engine: compute.Engine | None = None,
+             limits: bool = True) -> tuple[dict, dict[str, list[dict]]]:
     """Run and score ``methods`` on every reach of ``dataset`` (see the module
-    docstring) on ``engine`` (default: this process). Returns the result (the JSON of
-    ``evaluate grasp``) and the runs."""
+    docstring) on ``engine`` (default: this process); ``limits``: refuse methods
+    estimated above :mod:`~intentsim.diagrams.shared.budget`'s limits. Returns the result
+    (the JSON of ``evaluate grasp``) and the runs."""
     methods = parse_methods(list(methods))
     skipped = {m: why for m in methods if (why := not_applicable(m, dataset.scene))}
     scenarios = {m: method_scenario(m, scenario) for m in methods if m not in skipped}
+    for name, method in scenarios.items() if limits else ():
+        budget.check_estimator(f"{name} on {dataset.t.size} frames", method.estimator,
+                               dataset.t.size)
     start = time.perf_counter()
     runs = {}
     # The HMM's folds are checked before any method runs, not after the others' minutes.
