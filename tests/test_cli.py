@@ -65,3 +65,20 @@ def test_grasp_loop_simulation_prints_the_hand(tmp_path, capsys):
     hand = next(line for line in out.splitlines() if line.startswith("hand at the end"))
     assert "grip lateral (the item3 takes lateral)" in hand and "object 1.0 cm" in hand
     assert 0.0 <= float(hand.split("aperture ")[1].split(" cm")[0]) <= 10.0
+
+
+def test_library_info_logs_are_quiet_unless_verbose(monkeypatch):
+    """Meshcat's "listening at" and the Dask scheduler's INFO lines are the libraries', not
+    the user's output (the bench printed 56 of them); ``-v`` brings them back."""
+    import logging
+
+    for name in cli.LIBRARY_LOGGERS:  # restored after the test
+        monkeypatch.setattr(logging.getLogger(name), "level", logging.getLogger(name).level)
+    logging.getLogger("distributed.scheduler").setLevel(logging.NOTSET)
+    cli.quiet_libraries(verbose=False)
+    for name in ("drake", "distributed.scheduler", "tornado.access"):
+        assert not logging.getLogger(name).isEnabledFor(logging.INFO)
+        assert logging.getLogger(name).isEnabledFor(logging.WARNING)
+    cli.quiet_libraries(verbose=True)
+    assert logging.getLogger("distributed.scheduler").isEnabledFor(logging.INFO)
+    assert cli.build_parser(["-v", "bench"]).parse_args(["-v", "bench"]).verbose

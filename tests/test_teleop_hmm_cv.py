@@ -30,7 +30,9 @@ def test_select_state_count():
     assert tc.select_state_count(report([0.97, 0.98, 0.99], [True] * 3))[0] == 3
     assert tc.select_state_count(report([0.90, 0.99, 0.99], [True] * 3))[0] == 4
     # 5 states lose rank: the region is 3..4 whatever 5's accuracy.
-    assert tc.select_state_count(report([0.90, 0.91, 1.0], [True, True, False]))[0] == 3
+    n, why = tc.select_state_count(report([0.90, 0.91, 1.0], [True, True, False]))
+    assert n == 3  # the message says why the better 5 is not taken
+    assert "of 3-4 states" in why and "5 states score 1.000 but their transition" in why
     n, why = tc.select_state_count(report([0.8, 0.9, 1.0], [False] * 3))
     assert n == 3 and "no state count" in why
 

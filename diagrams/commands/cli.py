@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 
 _PACKAGE = "intentsim.diagrams.commands"
@@ -100,6 +101,8 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     parser = _Parser(
         prog="intentsim", description="Intention recognition for shared control, on Drake."
     )
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="show the libraries' own INFO logs (Drake, Dask)")
     top = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     groups: dict[str, argparse._SubParsersAction] = {}
     for key, (_, help_line) in COMMANDS.items():
@@ -118,6 +121,16 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+#: Loggers of the libraries whose INFO chatter (Meshcat's URL, Dask's scheduler) is not
+#: the user's output: WARNING and above only, unless ``-v``.
+LIBRARY_LOGGERS = ("drake", "distributed", "tornado", "bokeh")
+
+
+def quiet_libraries(verbose: bool) -> None:
+    for name in LIBRARY_LOGGERS:
+        logging.getLogger(name).setLevel(logging.INFO if verbose else logging.WARNING)
+
+
 def _reason(error: Exception) -> str:
     """One line naming what failed: an OSError's file first (``[Errno 28] ...`` alone
     names nothing)."""
@@ -129,6 +142,7 @@ def _reason(error: Exception) -> str:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(argv).parse_args(argv)
+    quiet_libraries(getattr(args, "verbose", False))
     try:
         return int(args._run(args) or 0)
     except (ValueError, OSError) as e:

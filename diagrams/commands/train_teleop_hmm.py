@@ -33,6 +33,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     compute.add_arguments(parser, jobs_default=1, what="recording runs and fits")
 
 
+def format_cross_validation(cv: dict) -> str:
+    """The state-count table: CV accuracy, and each fold's transition-matrix ranks."""
+    phases = list(next(iter(cv.values()))["folds"][0]["transition_rank"])
+    lines = [f"{'states':>6} {'CV accuracy':>11} {'full rank':>9}  transition rank per fold "
+             f"({' / '.join(phases)})"]
+    for n, cell in cv.items():
+        ranks = "  ".join(" / ".join(str(c["transition_rank"][p]) for p in phases)
+                          for c in cell["folds"])
+        lines.append(f"{n:>6} {cell['mean_accuracy']:11.3f} "
+                     f"{'yes' if cell['full_rank'] else 'no':>9}  {ranks}")
+    return "\n".join(lines)
+
+
 def run(args: argparse.Namespace) -> int:
     if args.sequences < FOLDS:
         raise ValueError(f"--sequences must be >= {FOLDS}")
@@ -47,10 +60,7 @@ def run(args: argparse.Namespace) -> int:
                                 progress=lambda m: print(m, flush=True), cluster=engine)
     bank.save(make_parent(out))
     write_text(make_parent(json_path), json.dumps(report, indent=2) + "\n")
-    for n, cell in report["cross_validation"].items():
-        ranks = [c["transition_rank"] for c in cell["folds"]]
-        print(f"{n} states: CV accuracy {cell['mean_accuracy']:.3f}, full rank "
-              f"{cell['full_rank']} {ranks}")
-    print(f"selected {report['selected_states']} states ({report['selection']})")
+    print(format_cross_validation(report["cross_validation"]))
+    print(f"selected {report['selected_states']} states: {report['selection']}")
     print(f"wrote {out} and {json_path}")
     return 0

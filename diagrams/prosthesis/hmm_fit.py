@@ -69,7 +69,12 @@ from intentsim.systems.prosthesis.hmm_features import (
     batch_features,
     check_feature_set,
 )
-from intentsim.systems.prosthesis.item_hmm_bank import CandidateHmmBank, ItemHmmBank
+from intentsim.systems.prosthesis.item_hmm_bank import (
+    DEFAULT_FORGETTING,
+    CandidateHmmBank,
+    ItemHmmBank,
+    check_forgetting,
+)
 
 #: Scaler choices of :class:`TrainingOptions` (module docstring).
 SCALERS = ("class", "pooled", "relative")
@@ -88,7 +93,10 @@ class TrainingOptions:
     iteration); ``covariance_type`` ``"diag"`` is eq. 24's diagonal form;
     ``scaler`` one of :data:`SCALERS` (module docstring; ``"class"`` is the paper's);
     ``estep`` one of :data:`ESTEPS` (how Baum-Welch's E-step is computed, the
-    same algorithm either way: module docstring).
+    same algorithm either way: module docstring); ``forgetting`` is γ of a
+    candidate bank's score (feature set 5 only, not a Baum-Welch setting: it is
+    stored in the bank and read when it scores;
+    :mod:`~intentsim.systems.prosthesis.item_hmm_bank`).
     """
 
     n_iter: int = 100
@@ -98,8 +106,10 @@ class TrainingOptions:
     window: int = DEFAULT_WINDOW
     scaler: str = "class"
     estep: str = "batched"
+    forgetting: float = DEFAULT_FORGETTING
 
     def __post_init__(self):
+        check_forgetting(self.forgetting)
         if self.scaler not in SCALERS:
             raise ValueError(f"scaler must be one of {SCALERS}, got {self.scaler!r}")
         if self.estep not in ESTEPS:
@@ -435,7 +445,8 @@ def _train_candidate_bank(all_feats, labels, per_class, n_restarts: int, seed: i
     """O(5)'s two shared models: λ_target on every reach's features w.r.t. its own item,
     λ_other on its features w.r.t. each of the other items (module docstring of
     :mod:`~intentsim.systems.prosthesis.item_hmm_bank`). Scalers as :func:`train_bank`'s:
-    each model's own (``"class"``), or one over both (``"pooled"``, ``"relative"``)."""
+    each model's own (``"class"``), or one over both (``"pooled"``, ``"relative"``); the
+    bank scores with ``options.forgetting``."""
     sets = ([f[labels[r]] for r, f in enumerate(all_feats)],
             [f[j] for r, f in enumerate(all_feats) for j in range(len(f)) if j != labels[r]])
     sets = tuple([x for x in seqs if len(x)] for seqs in sets)
@@ -448,7 +459,7 @@ def _train_candidate_bank(all_feats, labels, per_class, n_restarts: int, seed: i
         for c, seqs in enumerate(sets)), strict=True)
     return CandidateHmmBank.from_hmmlearn(
         models, scaler_mean=np.array(means), scaler_scale=np.array(scales),
-        moving_average_window=options.window,
+        moving_average_window=options.window, forgetting=options.forgetting,
         training={"feature_set": CANDIDATE_FEATURE_SET, "n_states": per_class,
                   "n_restarts": n_restarts, "seed": int(seed),
                   "options": dataclasses.asdict(options), "classes": report})

@@ -9,8 +9,9 @@ a scheduler address or a ``distributed.Client``), the most expensive cells
 
 Checkpoints: each cell is one JSON file in the checkpoint directory, named by
 its feature set, N_M and N_B and stamped with a fingerprint of the dataset and
-settings (seed, folds, cv, warm-up, Baum-Welch options); cells of another
-fingerprint are refused, not mixed in. The process that computes a cell -- a
+settings (seed, folds, cv, warm-up, Baum-Welch options; an O(5) cell also its
+features' version and the forgetting γ it scores with, :func:`cell_fingerprint`);
+cells of another fingerprint are refused, not mixed in. The process that computes a cell -- a
 worker, wherever it runs -- writes it there atomically (a temporary file, then
 a rename) as soon as it is done, before it returns, and a worker about to
 compute a cell whose file already exists returns that file instead; the
@@ -51,10 +52,13 @@ from intentsim.diagrams.prosthesis.hmm_fit import (
 from intentsim.diagrams.prosthesis.hmm_scoring import DEFAULT_WARMUP
 from intentsim.diagrams.shared import compute
 from intentsim.diagrams.shared.folds import CV_MODES
+from intentsim.systems.prosthesis.hmm_features import CANDIDATE_FEATURE_SET
 from intentsim.systems.shared.output_files import write_text
 
 #: Version of the checkpoint cell files (part of every cell's fingerprint).
 CHECKPOINT_VERSION = 1
+#: Version of O(5)'s features (part of an O(5) cell's fingerprint): 2 since the alignment.
+CANDIDATE_FEATURES_VERSION = 2
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,6 +92,7 @@ def fingerprint(data: ReachData, seed, n_folds, options, warmup, cv: str = "item
     subjects. (The warm-up has always been in the key, as ``skip``.)
     """
     opts = dataclasses.asdict(options)
+    del opts["forgetting"]  # O(5)'s scoring only: in its cells' key (cell_fingerprint)
     if opts["scaler"] == "class":
         del opts["scaler"]
     if opts["estep"] == "log":  # hmmlearn's E-step: what every cell used before the option
@@ -97,6 +102,16 @@ def fingerprint(data: ReachData, seed, n_folds, options, warmup, cv: str = "item
     if cv != "item":
         key["cv"] = cv
         key["subjects"] = [int(s) for s in data.subjects]
+    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
+
+
+def cell_fingerprint(expected: str, feature_set: int, options: TrainingOptions) -> str:
+    """A cell's key: the grid's :func:`fingerprint`; for the candidate-relative O(5), with its
+    features' version and its forgetting γ (which no other feature set reads)."""
+    if feature_set != CANDIDATE_FEATURE_SET:
+        return expected
+    key = {"grid": expected, "features": CANDIDATE_FEATURES_VERSION,
+           "forgetting": float(options.forgetting)}
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
 
 
@@ -127,6 +142,7 @@ def _cell_task(data, n_restarts, seed, n_folds, options, warmup, cv, checkpoint,
     else computed and written there (atomically) before it is returned."""
     path = None if checkpoint is None else cell_path(checkpoint, feature_set, n_states,
                                                      n_restarts)
+    expected = cell_fingerprint(expected, feature_set, options)
     if path is not None and path.is_file():
         return _read_cell(path, expected)
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)  # "not converging" chatter
@@ -165,7 +181,7 @@ def run_grid(data: ReachData, grid: GridSpec, *, checkpoint: Path | None = None,
         for f, n in grid.cells:
             path = cell_path(checkpoint, f, n, grid.n_restarts)
             if path.is_file():
-                done[(f, n)] = _read_cell(path, expected)
+                done[(f, n)] = _read_cell(path, cell_fingerprint(expected, f, options))
     todo = [c for c in grid.cells if c not in done]
     # The most expensive cells first, so the last worker is not left alone with one.
     todo.sort(key=lambda c: -c[1])

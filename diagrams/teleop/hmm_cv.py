@@ -133,9 +133,15 @@ def select_state_count(report: dict) -> tuple[int, str]:
         why = "no state count kept full-rank transition matrices; the smallest is used"
     best = max(report[str(n)]["mean_accuracy"] for n in region)
     chosen = min(n for n in region if report[str(n)]["mean_accuracy"] >= best - ACCURACY_MARGIN)
-    return chosen, (f"{why}; {chosen} states: mean CV accuracy "
-                    f"{report[str(chosen)]['mean_accuracy']:.3f} within {ACCURACY_MARGIN} of "
-                    f"the best {best:.3f} in the region")
+    why = (f"{why}; {chosen} states: mean CV accuracy "
+           f"{report[str(chosen)]['mean_accuracy']:.3f}, within {ACCURACY_MARGIN} of the best "
+           f"{best:.3f} of {min(region)}-{max(region)} states")
+    better = [n for n in counts if n not in region and report[str(n)]["mean_accuracy"] > best]
+    if better:
+        why += "; " + ", ".join(f"{n} states score {report[str(n)]['mean_accuracy']:.3f}"
+                                for n in better) + \
+            " but their transition matrices lose rank (redundant states), so they are not used"
+    return chosen, why
 
 
 def train(scenario: ts.TeleopScenario, *, per_phase: int = SEQUENCES_PER_PHASE,
