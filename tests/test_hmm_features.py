@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 
 from intentsim.systems.prosthesis.hmm_features import (
     FEATURE_DIMENSIONS,
+    V_MIN,
     batch_features,
     initial_stream_state,
     stream_count,
@@ -125,17 +126,31 @@ def test_streaming_equals_batch(seed, length, feature_set, window):
 #   B: distance sqrt(3.86) = 1.96469 -> progress 1 - 1.96469 / 2 = 0.01765; lateral 0.5 / 2;
 #      v.u = (0.19 - 0.25) / 1.96469 = -0.030539 -> toward -0.015270; across
 #      sqrt(0.26 - 0.030539^2) / 2 = 0.254494.
+#   Alignment (|v| = sqrt(0.26) > V_MIN): v.u / |v|, 0.92308 for A, -0.059892 for B.
 # At z_0 every feature is 0.
 def test_feature_set_5_by_hand():
     items = np.array([[0.0, 0.0, 1.0], [2.0, 0.0, 0.0]])
     f = batch_features(np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.5]]), items, 5)
-    assert f.shape == (2, 2, 4)
+    assert f.shape == (2, 2, 5)
     np.testing.assert_array_equal(f[:, 0], 0.0)
-    np.testing.assert_allclose(f[0, 1], [1 - np.sqrt(0.26), 0.1, 0.24 / np.sqrt(0.26),
-                                         np.sqrt(0.26 - 0.24**2 / 0.26)], rtol=1e-12)
+    toward_a = 0.24 / np.sqrt(0.26)
+    np.testing.assert_allclose(f[0, 1], [1 - np.sqrt(0.26), 0.1, toward_a,
+                                         np.sqrt(0.26 - toward_a**2), toward_a / np.sqrt(0.26)],
+                               rtol=1e-12)
     toward_b = (0.19 - 0.25) / np.sqrt(3.86)
     np.testing.assert_allclose(f[1, 1], [1 - np.sqrt(3.86) / 2, 0.25, toward_b / 2,
-                                         np.sqrt(0.26 - toward_b**2) / 2], rtol=1e-12)
+                                         np.sqrt(0.26 - toward_b**2) / 2,
+                                         toward_b / np.sqrt(0.26)], rtol=1e-12)
+
+
+def test_feature_set_5_alignment_is_a_speed_gated_cosine():
+    """Above V_MIN the alignment is the cosine to the item whatever the speed; below it
+    shrinks with the speed (a hand at rest points at nothing)."""
+    items = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])  # ahead and behind
+    for step, expected in ((0.02, 1.0), (0.2, 1.0), (V_MIN / 4, 0.25)):
+        z = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, step]])
+        alignment = batch_features(z, items, 5)[:, 1, 4]
+        np.testing.assert_allclose(alignment, [expected, -expected], rtol=1e-12)
 
 
 def test_feature_set_5_velocity_spans_three_samples():
@@ -149,7 +164,8 @@ def test_feature_set_5_velocity_spans_three_samples():
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 10_000), scale=st.floats(0.2, 5.0), angle=st.floats(-3.0, 3.0))
 def test_feature_set_5_is_free_of_the_layout(seed, scale, angle):
-    """Turning, moving or scaling the table and the reach together changes nothing."""
+    """Turning, moving or scaling the table and the reach together changes nothing (the
+    alignment's speed gate is a speed: it is free of the place and the turn)."""
     rng = np.random.default_rng(seed)
     z = np.cumsum(rng.normal(0, 0.02, (12, 3)), axis=0)
     items = rng.normal(0, 0.4, (4, 3))
@@ -157,10 +173,12 @@ def test_feature_set_5_is_free_of_the_layout(seed, scale, angle):
     turn = np.array([[c, 0, s_], [0, 1, 0], [-s_, 0, c]])
     shift = rng.normal(0, 1.0, 3)
 
-    def moved(p):
+    def moved(p, scale=scale):
         return scale * p @ turn.T + shift
 
-    np.testing.assert_allclose(batch_features(moved(z), moved(items), 5),
+    np.testing.assert_allclose(batch_features(moved(z), moved(items), 5)[..., :4],
+                               batch_features(z, items, 5)[..., :4], atol=1e-9)
+    np.testing.assert_allclose(batch_features(moved(z, 1.0), moved(items, 1.0), 5),
                                batch_features(z, items, 5), atol=1e-9)
 
 

@@ -1,5 +1,6 @@
 """Tests of the prosthesis item bank: construction, features, scoring, files, the shipped model."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -8,7 +9,7 @@ from hmmlearn import hmm
 
 from intentsim.models import model_path, read_text
 from intentsim.systems.prosthesis import item_hmm_bank as ib
-from intentsim.systems.prosthesis.hmm_features import batch_features
+from intentsim.systems.prosthesis.hmm_features import FEATURE_DIMENSIONS, batch_features
 from intentsim.systems.prosthesis.scene import make_scene, scene_from_yaml
 from intentsim.systems.shared import hmm_bank as hb
 
@@ -219,17 +220,26 @@ def test_the_shipped_prosthesis_model_fits_the_default_scene():
 # ------------------------------------------------------------------ candidate bank (O(5))
 
 
-def candidate_bank(seed=0, n_states=2):
+def candidate_bank(seed=0, n_states=2, **fields):
     rng = np.random.default_rng(seed)
-    models = gaussian_models(rng, n_states, 4, count=len(ib.CANDIDATE_CLASSES))
+    d = FEATURE_DIMENSIONS[5]
+    models = gaussian_models(rng, n_states, d, count=len(ib.CANDIDATE_CLASSES))
     return ib.CandidateHmmBank.from_hmmlearn(
-        models, scaler_mean=rng.normal(size=(2, 4)) * 0.01,
-        scaler_scale=rng.uniform(0.02, 0.2, size=(2, 4)), training={"note": "test"})
+        models, scaler_mean=rng.normal(size=(2, d)) * 0.01,
+        scaler_scale=rng.uniform(0.02, 0.2, size=(2, d)), training={"note": "test"}, **fields)
+
+
+def hmmlearn_ratio(bank, feats, t):
+    """log p(O_1..O_t | target) - log p(O_1..O_t | other) by hmmlearn, unscaled units."""
+    if t == 0:
+        return 0.0
+    return sum(sign * (bank.to_hmmlearn(c).score(bank.scale(c, feats[:t]))
+                       + t * bank.log_jacobian[c]) for c, sign in ((0, 1), (1, -1)))
 
 
 @pytest.mark.parametrize("n_items", [2, 3, 6])
 def test_candidate_scores_are_the_two_models_ratio_online_and_in_batch(n_items):
-    bank = candidate_bank()
+    bank = candidate_bank(forgetting=1.0)
     rng = np.random.default_rng(n_items)
     items = rng.normal(0, 0.3, (n_items, 3))
     z = np.cumsum(rng.normal(0, 0.01, (15, 3)), axis=0)
@@ -237,11 +247,30 @@ def test_candidate_scores_are_the_two_models_ratio_online_and_in_batch(n_items):
     prefix = ib.prefix_log_likelihoods(bank, z, items)
     assert prefix.shape == (n_items, 14)
     feats = batch_features(z, items, 5)
-    target, other = (bank.to_hmmlearn(c) for c in (0, 1))
     for k in range(n_items):  # s_k = log p(O^k | target) - log p(O^k | other), unscaled units
-        expected = (target.score(bank.scale(0, feats[k])) + 14 * bank.log_jacobian[0]
-                    - other.score(bank.scale(1, feats[k])) - 14 * bank.log_jacobian[1])
-        assert prefix[k, -1] == pytest.approx(expected, rel=1e-9)
+        assert prefix[k, -1] == pytest.approx(hmmlearn_ratio(bank, feats[k], 14), rel=1e-9)
+    online, _ = online_log_likelihoods(bank, items, z)
+    np.testing.assert_allclose(online, prefix, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("n_items", [2, 5])
+def test_candidate_scores_forget_old_frames_online_and_in_batch(n_items):
+    """s_k(t) = gamma s_k(t-1) + the ratio's increment of frame t (each increment the
+    difference of hmmlearn's prefix scores); a dropped frame neither adds nor fades."""
+    bank = candidate_bank(seed=3)
+    assert bank.forgetting == ib.DEFAULT_FORGETTING < 1.0
+    rng = np.random.default_rng(10 + n_items)
+    items = rng.normal(0, 0.3, (n_items, 3))
+    z = np.cumsum(rng.normal(0, 0.01, (12, 3)), axis=0)
+    z[6] = np.nan
+    prefix = ib.prefix_log_likelihoods(bank, z, items)
+    feats = batch_features(z, items, 5)
+    for k in range(n_items):
+        s = 0.0
+        for t in range(1, 12):
+            s = bank.forgetting * s + (hmmlearn_ratio(bank, feats[k], t)
+                                       - hmmlearn_ratio(bank, feats[k], t - 1))
+            assert prefix[k, t - 1] == pytest.approx(s, rel=1e-9, abs=1e-9)
     online, _ = online_log_likelihoods(bank, items, z)
     np.testing.assert_allclose(online, prefix, rtol=1e-9, atol=1e-9)
 
@@ -261,3 +290,11 @@ def test_candidate_bank_files_and_validation(tmp_path):
         ib.ItemHmmBank(loaded.bank)
     with pytest.raises(ValueError, match="feature set 5"):
         ib.CandidateHmmBank(gaussian_bank(feature_set=1).bank)
+    assert loaded.forgetting == bank.forgetting == ib.DEFAULT_FORGETTING
+    for gamma in (0.0, 1.5, True, "0.5"):
+        with pytest.raises(ValueError, match="forgetting"):
+            candidate_bank(forgetting=gamma)
+    # A file without the key (made before it) scores the whole prefix ratio, gamma = 1.
+    metadata = {k: v for k, v in bank.bank.metadata.items() if k != "forgetting"}
+    older = ib.CandidateHmmBank(dataclasses.replace(bank.bank, metadata=metadata))
+    assert older.forgetting == 1.0

@@ -47,6 +47,21 @@ def test_fingerprint_covers_the_settings(data):
     assert gr.fingerprint(moved, 0, 5, TrainingOptions(), 25) == default
 
 
+def test_only_o5_cells_are_keyed_by_the_forgetting():
+    """gamma scores O(5) only: the paper's four sets keep their key (models/paper_grid stays
+    valid), an O(5) cell's key holds gamma and its features' version."""
+    key = "0" * 64
+    options, other = TrainingOptions(), TrainingOptions(forgetting=0.9)
+    for fs in (1, 2, 3, 4):
+        assert gr.cell_fingerprint(key, fs, options) == gr.cell_fingerprint(key, fs, other) \
+            == key
+    o5 = gr.cell_fingerprint(key, 5, options)
+    assert o5 != key and o5 != gr.cell_fingerprint(key, 5, other)
+    assert o5 == gr.cell_fingerprint(key, 5, TrainingOptions())
+    with pytest.raises(ValueError, match="forgetting"):
+        TrainingOptions(forgetting=0.0)
+
+
 def test_grid_cells_and_checkpoint_files(uninterrupted):
     cells, directory = uninterrupted
     assert [(c["feature_set"], c["n_states"]) for c in cells] == TINY.cells

@@ -35,10 +35,16 @@ Feature sets (dimension D):
    * lateral deviation ``‖w − (w·u_0) u_0‖ / d_0``, ``w = z_t − z_0``, from the
      straight line toward κ,
    * speed toward κ ``(v_t · u_t) / d_0`` and across ``‖v_t − (v_t·u_t) u_t‖ / d_0``
-     (per frame, in units of the reach's length).
+     (per frame, in units of the reach's length),
+   * alignment ``(v_t · u_t) / max(‖v_t‖, V_MIN)``: the cosine of the angle between
+     the velocity and the direction to κ (heading's cue), speed-gated: below
+     ``V_MIN`` (5 cm/s at the 30 Hz tracker clock, per sample) it shrinks toward 0
+     with the speed, so a hand at rest, whose velocity is tracker noise, points
+     at nothing (issue 23's tuning, ``docs/hmm_tuning.md``).
 
-   Every feature is invariant to where the table is, how it is turned and how
-   large the reach is, and is computed the same way for every candidate: one
+   Every feature but the last is invariant to where the table is, how it is turned
+   and how large the reach is (the last to place and turn; its gate is a speed), and
+   each is computed the same way for every candidate: one
    model can score any candidate of any scene, so a bank of O(5) is not one
    model per item but one *shared* pair (the reach toward the target, and the
    reach as seen from a candidate that is not the target) scored once per
@@ -69,15 +75,18 @@ FEATURE_SETS = {
     2: "moving average of the relative position",
     3: "relative position and first difference [z^k_t, dz_t]",
     4: "displacement from the first sample and first difference [z_t - z_0, dz_t]",
-    5: "candidate-relative: progress, lateral deviation, speed toward and across",
+    5: "candidate-relative: progress, lateral deviation, speed toward and across, "
+       "alignment",
 }
-FEATURE_DIMENSIONS = {1: 3, 2: 3, 3: 6, 4: 6, 5: 4}
+FEATURE_DIMENSIONS = {1: 3, 2: 3, 3: 6, 4: 6, 5: 5}
 #: The candidate-relative feature set, whose models are shared by all items.
 CANDIDATE_FEATURE_SET = 5
 #: O(5)'s velocity: a difference over this many samples.
 VELOCITY_SAMPLES = 3
 #: O(5)'s smallest reach scale d_0 (m): keeps a candidate at the start point finite.
 D_MIN = 0.01
+#: O(5)'s speed gate of the alignment (m per sample: 5 cm/s at 30 Hz).
+V_MIN = 0.05 / 30.0
 
 #: The paper's moving-average window (section 3).
 DEFAULT_WINDOW = 10
@@ -120,7 +129,7 @@ def valid_rows(z) -> np.ndarray:
 
 def candidate_features(z, z0, v, items) -> np.ndarray:
     """O(5) (module docstring) of samples ``z`` (..., 3) with velocities ``v`` (..., 3) from
-    the reach's start ``z0`` (3,), w.r.t. every item: (K, ..., 4)."""
+    the reach's start ``z0`` (3,), w.r.t. every item: (K, ..., 5)."""
     items = items.reshape((items.shape[0],) + (1,) * (z.ndim - 1) + (3,))
     start = items - z0  # (K, 1.., 3)
     length = np.linalg.norm(start, axis=-1, keepdims=True)
@@ -134,8 +143,9 @@ def candidate_features(z, z0, v, items) -> np.ndarray:
     u = np.where(distance > 1e-12, to_item / np.maximum(distance, 1e-12), u0)
     toward = np.sum(v * u, axis=-1, keepdims=True)
     across = np.linalg.norm(v - toward * u, axis=-1, keepdims=True)
-    return np.concatenate([1.0 - distance / scale, lateral, toward / scale, across / scale],
-                          axis=-1)
+    speed = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.concatenate([1.0 - distance / scale, lateral, toward / scale, across / scale,
+                           toward / np.maximum(speed, V_MIN)], axis=-1)
 
 
 def _assemble(feature_set, z, z_avg, z0, dz, items) -> np.ndarray:
@@ -163,8 +173,8 @@ def batch_features(z, items, feature_set: int, window: int = DEFAULT_WINDOW) -> 
     Args:
         z: palm positions (T, 3); non-finite rows are skipped.
         items: item positions (K, 3), in the same frame as z.
-        feature_set: 1..4 (module docstring).
-        window: moving-average window W (feature set 2).
+        feature_set: 1..5 (module docstring).
+        window: moving-average window W (feature set 2; set 5 needs W >= 4).
 
     Returns:
         (K, T', D) float array, T' the number of valid rows: row ``[κ, t]`` is

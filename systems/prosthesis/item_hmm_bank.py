@@ -20,17 +20,28 @@ The candidate-relative feature set O(5) (issue 23) is scored by a
 :class:`CandidateHmmBank` instead: not one model per item but two shared by all
 items, λ_target (the reach as seen from the item it goes to) and λ_other (as
 seen from an item it does not go to), each standardised with its own scaler
-(log Jacobian added, as above). Candidate κ of any scene scores the
-log-likelihood ratio
+(log Jacobian added, as above). Candidate κ of any scene scores a
+log-likelihood ratio with forgetting: with each model's one-step predictive
+log-likelihood (the log scaling factor of its forward recursion, whose filtered
+state distribution sees the whole reach)
 
-    s_κ(t) = log p(O^[κ]_1..O^[κ]_t | λ_target) − log p(O^[κ]_1..O^[κ]_t | λ_other),
+    ℓ_c(O^[κ]_t) = log p(O^[κ]_t | O^[κ]_1..O^[κ]_{t−1}, λ_c),   c ∈ {target, other},
+
+    s_κ(t) = γ s_κ(t−1) + ℓ_target(O^[κ]_t) − ℓ_other(O^[κ]_t),   s_κ(0) = 0,
 
 and the bank classifies by its maximum (eq. 23 with the ratio for the
 likelihood: a background model as in speaker verification, Reynolds, Quatieri
 and Dunn, Digital Signal Processing 2000). λ_target alone would score every
 candidate's sequence against one density and prefer the sequences that are
 merely typical; the ratio asks which candidate looks more like a target than
-like a non-target. Nothing in it depends on the items' number or place: it
+like a non-target. With γ = 1, s_κ(t) is the ratio of the whole prefix,
+``log p(O^[κ]_1..O^[κ]_t | λ_target) − log p(O^[κ]_1..O^[κ]_t | λ_other)``; with
+γ < 1 (metadata ``forgetting``, default :data:`DEFAULT_FORGETTING`, chosen by
+subject cross-validation: ``docs/hmm_tuning.md``) the evidence of a frame fades
+by γ per frame (t counts valid samples: a dropped frame neither adds evidence
+nor fades it), so the frames at rest and the start of a curved reach do not
+outvote where the hand goes now. A file without the key scores with γ = 1 (the
+banks made before it). Nothing in it depends on the items' number or place: it
 runs on any scene, and its file holds no item positions.
 
 Scoring, two forms that give the same numbers: :func:`prefix_log_likelihoods`
@@ -68,6 +79,8 @@ from intentsim.systems.shared.hmm_forward import (
 ITEM_BANK_KIND = "gaussian"
 #: A candidate bank's two classes: the model of the target, and the one of the others.
 CANDIDATE_CLASSES = ("target", "other")
+#: γ of a candidate bank's score (module docstring): a frame's evidence fades by γ per frame.
+DEFAULT_FORGETTING = 0.6
 
 
 def _check_feature_meta(bank: HmmBank) -> tuple[int, int]:
@@ -210,6 +223,10 @@ class CandidateHmmBank(_ScaledBank):
     items of whatever scene it runs on.
 
     Build with :meth:`from_hmmlearn` or :func:`load_item_bank`.
+
+    Attributes:
+        forgetting: γ in (0, 1] of the score (module docstring), metadata
+            ``forgetting`` (1 if the file has none).
     """
 
     bank: HmmBank
@@ -217,6 +234,7 @@ class CandidateHmmBank(_ScaledBank):
     moving_average_window: int = dataclasses.field(init=False)
     scaler_mean: np.ndarray = dataclasses.field(init=False, repr=False)
     scaler_scale: np.ndarray = dataclasses.field(init=False, repr=False)
+    forgetting: float = dataclasses.field(init=False)
 
     def __post_init__(self):
         fs = self._read_features()
@@ -226,17 +244,21 @@ class CandidateHmmBank(_ScaledBank):
                              f"classes {self.bank.classes}")
         d = self.bank.n_features
         _read_arrays(self, {"scaler_mean": (2, d), "scaler_scale": (2, d)})
+        object.__setattr__(self, "forgetting",
+                           check_forgetting(self.bank.metadata.get("forgetting", 1.0)))
 
     @classmethod
     def from_hmmlearn(cls, models, *, scaler_mean, scaler_scale,
                       moving_average_window: int = DEFAULT_WINDOW,
+                      forgetting: float = DEFAULT_FORGETTING,
                       training: dict | None = None) -> CandidateHmmBank:
         """A bank from the fitted hmmlearn ``GaussianHMM`` of the target and of the others."""
         return cls(HmmBank(
             CANDIDATE_CLASSES, tuple(HmmParameters.from_hmmlearn(m) for m in models),
             training=training or {},
             metadata={"feature_set": CANDIDATE_FEATURE_SET,
-                      "moving_average_window": moving_average_window},
+                      "moving_average_window": moving_average_window,
+                      "forgetting": check_forgetting(forgetting)},
             arrays={"scaler_mean": np.asarray(scaler_mean, dtype=float),
                     "scaler_scale": np.asarray(scaler_scale, dtype=float)}))
 
@@ -250,6 +272,14 @@ class CandidateHmmBank(_ScaledBank):
 
 #: Either prosthesis bank.
 ProsthesisBank = ItemHmmBank | CandidateHmmBank
+
+
+def check_forgetting(value) -> float:
+    """A candidate bank's γ as float; ValueError unless it is a number in (0, 1]."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)) \
+            or not 0.0 < float(value) <= 1.0:
+        raise ValueError(f"forgetting must be a number in (0, 1], got {value!r}")
+    return float(value)
 
 
 def check_scene(bank: ItemHmmBank, scene) -> None:
@@ -297,8 +327,9 @@ def prefix_log_likelihoods(bank: ProsthesisBank, z, items=None) -> np.ndarray:
         items: (K, 3) item positions; default the bank's (a candidate bank needs them).
 
     Returns:
-        (K, T') with ``[κ, t] = log p(O^[κ]_1..O^[κ]_t | λ_κ)`` over the valid rows:
-        what :func:`prosthesis_step` holds after the t-th valid sample.
+        (K, T') with ``[κ, t] = log p(O^[κ]_1..O^[κ]_t | λ_κ)`` over the valid rows
+        (a candidate bank: s_κ(t)): what :func:`prosthesis_step` holds after the t-th
+        valid sample.
     """
     if isinstance(bank, CandidateHmmBank):
         return _candidate_prefix(bank, z, items)
@@ -320,11 +351,19 @@ def _candidate_prefix(bank: CandidateHmmBank, z, items) -> np.ndarray:
     feats = batch_features(z, items, bank.feature_set, bank.moving_average_window)
     if not feats.shape[1]:
         return np.zeros((items.shape[0], 0))
-    steps = np.arange(1, feats.shape[1] + 1)
     target, other = (
-        np.stack([forward_log_likelihoods(m, bank.scale(c, f)) for f in feats])
-        + steps * bank.log_jacobian[c] for c, m in enumerate(bank.models))
-    return target - other
+        np.diff(np.stack([forward_log_likelihoods(m, bank.scale(c, f)) for f in feats]),
+                axis=1, prepend=0.0) + bank.log_jacobian[c]
+        for c, m in enumerate(bank.models))
+    increments = target - other  # ℓ_target − ℓ_other per frame
+    if bank.forgetting == 1.0:
+        return np.cumsum(increments, axis=1)
+    scores = np.empty_like(increments)
+    running = np.zeros(increments.shape[0])
+    for t in range(increments.shape[1]):
+        running = bank.forgetting * running + increments[:, t]
+        scores[:, t] = running
+    return scores
 
 
 def alpha_offsets(bank: ItemHmmBank) -> np.ndarray:
@@ -338,7 +377,8 @@ class OnlineState:
 
     ``features``: the :mod:`hmm_features` stream; ``alphas``: filtered state
     distributions of all classes, packed (:func:`alpha_offsets`);
-    ``log_likelihoods`` (K,); ``count``: valid samples processed.
+    ``log_likelihoods`` (K,) (a candidate bank: the scores s_κ); ``count``: valid samples
+    processed.
     """
 
     features: np.ndarray
@@ -448,11 +488,12 @@ def prosthesis_step(bank: ProsthesisBank, items, state: OnlineState, z) -> Onlin
 
 def _candidate_step(bank: CandidateHmmBank, state: OnlineState, features: np.ndarray,
                     feats: np.ndarray) -> OnlineState:
-    """Both models' forward step for every candidate; the ratio's increment."""
+    """Both models' forward step for every candidate; s_κ(t) = γ s_κ(t−1) + the ratio's
+    increment."""
     offsets = alpha_offsets(bank)
     width = int(offsets[-1])
     alphas = state.alphas.copy()
-    ll = state.log_likelihoods.copy()
+    ll = bank.forgetting * state.log_likelihoods
     for k, f in enumerate(feats):
         for c, m in enumerate(bank.models):
             rows = slice(k * width + offsets[c], k * width + offsets[c + 1])

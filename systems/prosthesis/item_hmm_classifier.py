@@ -52,7 +52,9 @@ class ItemHmmClassifier(LeafSystem):
     :class:`~intentsim.systems.prosthesis.item_hmm_bank.CandidateHmmBank` (feature
     set O(5)) has no items of its own: it scores each of the ``scene``'s K items
     (required) with its two shared models, and ``log_likelihoods`` holds the K
-    log-likelihood ratios.
+    log-likelihood ratios s_κ, with the bank's forgetting (each frame's evidence fades
+    by γ per valid sample; the module docstring of
+    :mod:`~intentsim.systems.prosthesis.item_hmm_bank`).
 
     Outputs: ``log_likelihoods`` (K) is ``log p(O^[κ]_1..O^[κ]_t | λ_κ)`` in
     unscaled feature units (the bank adds its scalers' log Jacobian);
