@@ -9,6 +9,7 @@ from pathlib import Path
 from intentsim.diagrams.commands.output_paths import check_output_file, make_parent
 from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.dataset import (
+    PROTOCOLS,
     TRACKERS,
     WORLDS,
     describe,
@@ -24,6 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--reaches-per-subject", type=int, default=None,
                         help="reaches per subject (the world's: 16 paper, 18 surround)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    parser.add_argument("--protocol", choices=PROTOCOLS, default="clean",
+                        help="clean: one clean reach per trial (the paper's); mixed: a quarter "
+                             "changes of mind, a quarter movements toward no item (issue 25)")
     parser.add_argument("--scene", default="prosthesis_scene.yaml",
                         help="scene YAML: a path or a shipped scene name (prosthesis, surround)")
     parser.add_argument("--world", choices=sorted(WORLDS), default=None,
@@ -49,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     dataset = generate_prosthesis_dataset(scene, num_subjects=args.subjects,
                                           reaches_per_subject=args.reaches_per_subject,
                                           seed=args.seed, world=world, progress=True,
+                                          protocol=args.protocol,
                                           tracker=TRACKERS[args.tracker]() if args.tracker
                                           else None)
     dataset.save(make_parent(args.out))

@@ -159,19 +159,56 @@ def protocol_labels(num_subjects: int, reaches_per_subject: int, num_items: int)
     return labels
 
 
+#: Protocols of ``dataset prosthesis --protocol``.
+PROTOCOLS = ("clean", "mixed")
+#: The mixed protocol's movements per block of 8 of a subject (issue 25): 4 clean
+#: reaches, 2 changes of mind, 2 movements toward no item.
+MIXED_BLOCK = ("clean", "switch", "clean", "none", "clean", "switch", "clean", "none")
+
+
+def mixed_schedule(labels: np.ndarray, num_items: int) -> list[list[tuple]]:
+    """Per subject and reach ``(kind, item, new_item)`` of the mixed protocol: kinds by
+    :data:`MIXED_BLOCK`; a clean reach and a switch's first target from the protocol's
+    Latin square ``labels``; the new target cycling over the other items; a movement
+    toward no item cycling over :data:`~intentsim.systems.prosthesis.reach_kinematics.
+    NON_REACH_KINDS` (its ``item`` is that kind's name)."""
+    out = []
+    for s, row in enumerate(labels):
+        plans, switches, nones = [], 0, 0
+        for r, item in enumerate(row):
+            kind = MIXED_BLOCK[r % len(MIXED_BLOCK)]
+            if kind == "switch":
+                new = (int(item) + 1 + (s + switches) % (num_items - 1)) % num_items
+                plans.append(("switch", int(item), new))
+                switches += 1
+            elif kind == "none":
+                name = reach_kinematics.NON_REACH_KINDS[
+                    (s + nones) % len(reach_kinematics.NON_REACH_KINDS)]
+                plans.append(("none", name, None))
+                nones += 1
+            else:
+                plans.append(("clean", int(item), None))
+        out.append(plans)
+    return out
+
+
 def generate_prosthesis_dataset(scene: Scene | None = None, *, num_subjects: int | None = None,
                                 reaches_per_subject: int | None = None, seed: int = 0,
                                 tracker=None, population=None, world: str = "paper",
-                                progress: bool = False) -> ReachDataset:
+                                protocol: str = "clean", progress: bool = False) -> ReachDataset:
     """Simulate a world's protocol through the world diagram
     (ReachingHuman -> DepthHandTracker).
 
     ``world`` (a key of :data:`WORLDS`) gives the defaults: its scene, subjects
     (``population``), ``tracker`` and protocol size; each explicit argument
-    overrides its part.
+    overrides its part. ``protocol`` "mixed" (:func:`mixed_schedule`) adds changes of
+    mind and movements toward no item, with their per-frame truth (``intent``,
+    ``switch_time``); "clean" is one clean reach per row of the Latin square.
     """
     if world not in WORLDS:
         raise ValueError(f"unknown world {world!r}; have {sorted(WORLDS)}")
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"unknown protocol {protocol!r}; have {list(PROTOCOLS)}")
     spec = WORLDS[world]
     num_subjects = spec.num_subjects if num_subjects is None else num_subjects
     if reaches_per_subject is None:
@@ -187,33 +224,51 @@ def generate_prosthesis_dataset(scene: Scene | None = None, *, num_subjects: int
     human, camera = built.source, built.tracker
     labels = protocol_labels(num_subjects, reaches_per_subject, scene.num_items)
 
+    schedule = mixed_schedule(labels, scene.num_items) if protocol == "mixed" else None
+    population = scenario.source.population
     t, z, true, offsets, label, subject, t_arrive = [], [], [], [0], [], [], []
+    intent, switch_time = [], []
     jobs = [(s, r) for s in range(num_subjects) for r in range(reaches_per_subject)]
     for s, r in tqdm(jobs, desc="reaches", disable=not progress, unit="reach"):
         context = built.diagram.CreateDefaultContext()
-        plan = human.set_reach(human.GetMyMutableContextFromRoot(context), seed=seed, subject=s,
-                               reach_index=r, intended_item=int(labels[s, r]))
+        human_context = human.GetMyMutableContextFromRoot(context)
+        plan = human.set_reach(human_context, seed=seed, subject=s, reach_index=r,
+                               intended_item=int(labels[s, r]))
+        if schedule is not None and schedule[s][r][0] != "clean":
+            kind, item, new = schedule[s][r]
+            plan = (reach_kinematics.sample_switch_plan(scene, item, new, seed, s, r, population)
+                    if kind == "switch" else
+                    reach_kinematics.sample_non_reach_plan(scene, item, seed, s, r, population))
+            human.set_plan(human_context, plan)
         # Noise differs per reach; the calibration (bias) is one per subject session.
         camera.set_seed(camera.GetMyMutableContextFromRoot(context),
                         seed=int(np.random.SeedSequence([seed, s, r]).generate_state(1)[0]),
                         session=int(np.random.SeedSequence([seed, s]).generate_state(1)[0]))
         arrival = reach_kinematics.arrival_time(plan)
-        run = simulate_prosthesis(built, context=context, end_time=arrival)
+        toward_nothing = reach_kinematics.final_item(plan) == reach_kinematics.NO_ITEM
+        run = simulate_prosthesis(built, context=context, end_time=(
+            reach_kinematics.end_time(plan) if toward_nothing else arrival))
         measured = run["measured_palm"].copy()
         measured[run["measurement_valid"] < 0.5] = np.nan
         t.append(run.times)
         z.append(measured)
         true.append(run["true_palm"])
         offsets.append(offsets[-1] + len(run.times))
-        label.append(labels[s, r])
+        label.append(reach_kinematics.final_item(plan))
         subject.append(s)
         t_arrive.append(arrival)
+        intent.append(reach_kinematics.intended_item(plan, run.times))
+        switching = plan[reach_kinematics.PLAN_SWITCH_TIME] >= 0
+        switch_time.append(plan[reach_kinematics.PLAN_SWITCH_TIME] if switching else np.nan)
     arrays = {"t": np.concatenate(t), "z": np.concatenate(z),
               "offsets": np.array(offsets, dtype=np.int64),
               "label": np.array(label, dtype=np.int64),
               "subject": np.array(subject, dtype=np.int64),
               "t_arrive": np.array(t_arrive), "scene": np.array(scene.to_yaml()),
               "true_position": np.concatenate(true)}
+    if protocol == "mixed":
+        arrays["intent"] = np.concatenate(intent).astype(np.int64)
+        arrays["switch_time"] = np.array(switch_time)
     return validate(arrays, "<generated>")
 
 
@@ -321,9 +376,33 @@ def format_kinematics(table: dict[str, dict[str, np.ndarray]]) -> str:
     return "\n".join(line.rstrip() for line in lines)
 
 
+def _mixed_line(dataset: ReachDataset) -> list[str]:
+    """The mixed protocol's movements: how many of each, when the changes of mind come."""
+    if dataset.intent is None:
+        return []
+    switching = np.flatnonzero(np.isfinite(dataset.switch_time))
+    starts = dataset.t[dataset.offsets[:-1]]
+    fractions = np.array([(dataset.switch_time[r] - starts[r]) / (dataset.t_arrive[r] - starts[r])
+                          for r in switching])
+    when = (f"{fractions.mean():.2f} [{fractions.min():.2f}, {fractions.max():.2f}] of the whole "
+            "movement" if fractions.size else "-")
+    none = int(np.sum(dataset.label < 0))
+    return [f"mixed protocol: {len(dataset.clean_reaches())} clean reaches, {len(switching)} "
+            f"changes of mind (switch at {when}), {none} movements toward no item "
+            f"({none / dataset.num_reaches:.0%}; {np.mean(dataset.intent < 0):.0%} of the "
+            "frames); the statistics below are the clean reaches'"]
+
+
 def describe(dataset: ReachDataset) -> str:
     """Summary statistics: reach durations, path lengths, peak speeds, item spacing,
-    and the kinematics table of the true and measured paths (module docstring)."""
+    and the kinematics table of the true and measured paths (module docstring); in a
+    mixed data set, its movements (:func:`_mixed_line`) and then the clean reaches'."""
+    counts = np.bincount(dataset.label[dataset.label >= 0], minlength=dataset.scene.num_items)
+    mixed = _mixed_line(dataset)
+    heading = (f"reaches: {dataset.num_reaches} from {len(np.unique(dataset.subject))} "
+               f"subjects; per item {counts.tolist()}")
+    if dataset.intent is not None:
+        dataset = dataset.subset(dataset.clean_reaches())
     durations = dataset.t_arrive
     lengths, speeds, dropped = [], [], 0
     source = dataset.true_position if dataset.true_position is not None else dataset.z
@@ -344,10 +423,8 @@ def describe(dataset: ReachDataset) -> str:
         v = np.asarray(v)
         return f"mean {v.mean():.3f}, sd {v.std():.3f}, min {v.min():.3f}, max {v.max():.3f}"
 
-    counts = np.bincount(dataset.label, minlength=dataset.scene.num_items)
     return "\n".join([
-        f"reaches: {dataset.num_reaches} from {len(np.unique(dataset.subject))} subjects; "
-        f"per item {counts.tolist()}",
+        heading, *mixed,
         f"samples: {dataset.t.size} ({dropped} dropped frames, "
         f"{100 * dropped / dataset.t.size:.1f}%)",
         f"reach duration (s): {stats(durations)}",

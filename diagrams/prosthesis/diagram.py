@@ -64,7 +64,7 @@ from intentsim.systems.prosthesis.nearest_item_estimator import NearestItem
 from intentsim.systems.prosthesis.oracle_estimator import OracleEstimator
 from intentsim.systems.prosthesis.prosthesis_visualizer import ProsthesisVisualizer
 from intentsim.systems.prosthesis.prosthetic_hand import ProstheticHand
-from intentsim.systems.prosthesis.reach_dataset import load_reach_dataset
+from intentsim.systems.prosthesis.reach_dataset import NO_ITEM, load_reach_dataset
 from intentsim.systems.prosthesis.reaching_human import ReachingHuman
 from intentsim.systems.prosthesis.scene import Scene
 from intentsim.systems.prosthesis.trajectory_replay import TrajectoryReplay
@@ -250,7 +250,7 @@ def build_prosthesis_diagram(scenario: ps.ProsthesisScenario, *, scene: Scene | 
     tracker = None
     if isinstance(scenario.source, ps.Replay):
         times, positions, label, t_arrive, true_positions = replay_data
-        if not 0 <= label < scene.num_items:
+        if not (0 <= label < scene.num_items or label == NO_ITEM):
             raise ValueError(f"replayed label {label} out of range for {scene.num_items} items")
         source = builder.AddNamedSystem("replay", TrajectoryReplay(
             times, positions, intended_item=label, t_arrive=t_arrive,

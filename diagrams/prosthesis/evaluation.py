@@ -145,7 +145,18 @@ def run_reaches(scenario: ps.ProsthesisScenario, dataset: ReachDataset, reaches,
 def score_runs(runs: list[dict], dataset: ReachDataset, *, skip: int,
                has_tta: bool) -> dict:
     """A method's table: the paper's bases from frame ``skip`` on, and the early-prediction
-    curve and decision time (:mod:`~intentsim.diagrams.prosthesis.metrics`)."""
+    curve and decision time (:mod:`~intentsim.diagrams.prosthesis.metrics`); on a mixed
+    data set these of its clean reaches, and ``mixed``: the per-frame accuracy, false
+    intent rate and switch latency of every movement."""
+    mixed = None
+    if dataset.intent is not None:
+        intent = dataset.frame_intent()
+        mixed = metrics.aggregate_mixed([metrics.mixed_scores(
+            run["predicted"], intent[dataset.rows(run["reach"])],
+            dataset.t[dataset.rows(run["reach"])], float(dataset.switch_time[run["reach"]]),
+            skip) for run in runs])
+        clean = set(dataset.clean_reaches().tolist())
+        runs = [run for run in runs if run["reach"] in clean]
     scores, early, labels = [], [], []
     for run in runs:
         r = run["reach"]
@@ -156,8 +167,22 @@ def score_runs(runs: list[dict], dataset: ReachDataset, *, skip: int,
                                            duration, skip))
         early.append(metrics.early_scores(run["predicted"], label, tta, run["tta_true"],
                                           duration))
-    return {**metrics.aggregate(scores, np.array(labels), dataset.scene.num_items),
-            **metrics.aggregate_early(early)}
+    table = {**metrics.aggregate(scores, np.array(labels), dataset.scene.num_items),
+             **metrics.aggregate_early(early)}
+    if mixed is not None:
+        table["mixed"] = mixed
+    return table
+
+
+def fold_strata(dataset: ReachDataset) -> tuple[np.ndarray, int]:
+    """(labels, number of strata) the folds are made from: the items of the clean reaches,
+    and in a mixed data set one more stratum for its other movements (changes of mind,
+    movements toward no item; so every fold holds some). The trained methods train on the
+    clean reaches of a fold's training part only, so those must hold every item."""
+    k = dataset.scene.num_items
+    other = np.ones(dataset.num_reaches, dtype=bool)
+    other[dataset.clean_reaches()] = False
+    return np.where(other, k, dataset.label), k + int(other.any())
 
 
 def method_scenario(name: str, scenario: ps.ProsthesisScenario) -> ps.ProsthesisScenario:
@@ -333,8 +358,9 @@ class EvaluationRequest:
             raise RequestError("warmup", f"must be an integer >= 0, got {warmup!r}")
         if self.estimator in TRAINERS and not self.held_out:
             try:  # cheap, and the folds' failures are the request's
-                make_folds(self.cv or CV_DEFAULT, self.dataset.label, self.dataset.subject,
-                           self.folds, self.seed, self.dataset.scene.num_items)
+                labels, strata = fold_strata(self.dataset)
+                make_folds(self.cv or CV_DEFAULT, labels, self.dataset.subject, self.folds,
+                           self.seed, strata)
             except ValueError as e:
                 raise RequestError("folds", str(e)) from None
         frames = int(self.scored.t.size)
@@ -395,16 +421,17 @@ def trained_runs(request: EvaluationRequest, scenario: ps.ProsthesisScenario,
     config = trainer.config(request.model, dataset.scene)
     with tempfile.TemporaryDirectory() as tmp:
         if test is not None:
-            path = trainer.train(dataset, range(dataset.num_reaches), config, request.seed,
+            path = trainer.train(dataset, dataset.clean_reaches(), config, request.seed,
                                  Path(tmp) / "model.npz", trainer.label if note else None)
             return (run_reaches(with_model(path), test, range(test.num_reaches), engine,
                                 desc=f"{trainer.label} (held-out file)", post_time=post_time),
                     config)
         runs = []
-        fold_sets = make_folds(request.cv or CV_DEFAULT, dataset.label, dataset.subject,
-                               request.folds, request.seed, dataset.scene.num_items)
+        labels, strata = fold_strata(dataset)
+        fold_sets = make_folds(request.cv or CV_DEFAULT, labels, dataset.subject,
+                               request.folds, request.seed, strata)
         for f, held_out in enumerate(fold_sets):
-            train = np.setdiff1d(np.arange(dataset.num_reaches), held_out)
+            train = np.setdiff1d(dataset.clean_reaches(), held_out)
             name = f"{trainer.label} fold {f + 1}/{len(fold_sets)}"
             path = trainer.train(dataset, train, config, request.seed + f,
                                  Path(tmp) / f"fold{f}.npz", name if note else None)
@@ -509,6 +536,7 @@ def format_table(result: dict) -> str:
                       else f"{'-':>12}" for b in bases)
         lines.append(f"{name:<16}{acc}{err}")
     lines += format_early(rows)
+    lines += format_mixed(rows)
     lines.append(f"per item (100%, {result['estimator']}): " + ", ".join(
         f"{a:.3f}" if a is not None else "-" for a in result["per_item_accuracy"]["100"]))
     if result["n_excluded"]:
@@ -534,6 +562,28 @@ def format_early(rows: list[tuple[str, dict]]) -> list[str]:
         lines.append(f"{name:<16}{acc}"
                      + (f"{median:9.0%}" if median is not None else f"{'-':>9}")
                      + f"{decision['never_settled']:7.0%}")
+    return lines
+
+
+def format_mixed(rows: list[tuple[str, dict]]) -> list[str]:
+    """The mixed data set's block (issue 25): per-frame accuracy against the per-frame
+    truth, false intent rate on the frames toward no item, switch latency."""
+    if not all("mixed" in table for _, table in rows):
+        return []
+
+    def cell(value, fmt, width):
+        return f"{'-':>{width}}" if value is None else f"{value:{width}{fmt}}"
+
+    lines = ["mixed movements (the bases above: the clean reaches): per-frame accuracy, false "
+             "intent (frames toward no item naming one), changes of mind",
+             f"{'method':<16}{'per frame':>10}{'false intent':>13}{'switch latency':>16}"
+             f"{'never':>7}"]
+    for name, table in rows:
+        m, switch = table["mixed"], table["mixed"]["switch_latency"]
+        lines.append(f"{name:<16}{cell(m['frame_accuracy'], '.3f', 10)}"
+                     f"{cell(m['false_intent_rate'], '.3f', 13)}"
+                     f"{cell(switch['median_s'], '.2f', 14)} s"
+                     f"{cell(switch['never_settled'], '.0%', 7)}")
     return lines
 
 

@@ -155,3 +155,51 @@ def aggregate_early(scores: list[dict]) -> dict:
                 "median_fraction": float(np.median(settled)) if settled.size else None,
                 "never_settled": (float(1.0 - settled.size / fractions.size)
                                   if fractions.size else None)}}
+
+
+#: Per-frame truth of a movement toward no item (and the estimate "no item").
+NO_ITEM = -2
+
+
+def mixed_scores(predicted: np.ndarray, intent: np.ndarray, times: np.ndarray,
+                 switch_time: float, skip: int) -> dict:
+    """One movement of a mixed data set (issue 25), from frame ``skip`` on: the frames
+    whose prediction equals the per-frame truth ``intent`` (an item, or −2 "no item":
+    right only if the estimate says "no item"), the frames toward no item and how many
+    of them name an item (false intent), and for a change of mind at ``switch_time``
+    (NaN: none) its latency, the time from the switch until the new item is predicted
+    for good (NaN: never, wrong on the last frame)."""
+    predicted = np.asarray(predicted, dtype=int)[skip:]
+    intent = np.asarray(intent, dtype=int)[skip:]
+    times = np.asarray(times, dtype=float)[skip:]
+    toward_nothing = intent == NO_ITEM
+    latency = np.nan
+    if np.isfinite(switch_time) and predicted.size:
+        wrong = np.flatnonzero(predicted != intent[-1])
+        if not (wrong.size and wrong[-1] == predicted.size - 1):
+            settled = times[wrong[-1] + 1] if wrong.size else times[0]
+            latency = max(float(settled - switch_time), 0.0)
+    return {"right": int(np.sum(predicted == intent)), "frames": int(predicted.size),
+            "none_frames": int(toward_nothing.sum()),
+            "false_intent": int(np.sum(toward_nothing & (predicted >= 0))),
+            "switch": bool(np.isfinite(switch_time)), "switch_latency": latency}
+
+
+def aggregate_mixed(scores: list[dict]) -> dict:
+    """The ``mixed`` entry of a table: per-frame accuracy (the mean over movements of each
+    one's share of right frames), the false intent rate (the share of all frames toward
+    no item where an item is predicted) and the changes of mind's switch latency (median
+    over those that settle, and the share that never do)."""
+    share = [s["right"] / s["frames"] for s in scores if s["frames"]]
+    none = sum(s["none_frames"] for s in scores)
+    latencies = np.array([s["switch_latency"] for s in scores if s["switch"]], dtype=float)
+    settled = latencies[np.isfinite(latencies)]
+    return {"frame_accuracy": float(np.mean(share)) if share else None,
+            "false_intent_rate": (sum(s["false_intent"] for s in scores) / none
+                                  if none else None),
+            "none_frames": none,
+            "switch_latency": {
+                "median_s": float(np.median(settled)) if settled.size else None,
+                "never_settled": (float(1 - settled.size / latencies.size)
+                                  if latencies.size else None),
+                "switches": int(latencies.size)}}

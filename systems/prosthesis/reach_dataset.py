@@ -19,7 +19,16 @@ array              shape     meaning
 ``t_arrive``       (R,)      time the hand reaches the item
 ``scene``          () str    the scene YAML text
 ``true_position``  (S, 3)    optional: palm before tracking
+``intent``         (S,)      optional (the mixed protocol): per-frame truth, the item
+                             the hand is heading for, −2 (:data:`NO_ITEM`) for none
+``switch_time``    (R,)      optional: when a change of mind turns the reach (s, from
+                             its start), NaN for a reach without one
 =================  ========  =====================================================
+
+A dataset with ``intent`` may hold movements toward no item: their ``label`` is
+−2 (the final item otherwise: the new target after a change of mind). One without
+it (every dataset before the mixed protocol) is one clean reach per row block, its
+intent the label throughout.
 """
 
 from __future__ import annotations
@@ -36,6 +45,8 @@ from intentsim.systems.shared.npz_files import NpzFileError, read_npz
 from intentsim.systems.shared.output_files import write_npz
 
 REQUIRED = ("t", "z", "offsets", "label", "subject", "t_arrive", "scene")
+#: The label and per-frame intent of a movement toward no item.
+NO_ITEM = -2
 
 
 class DatasetError(ValueError):
@@ -55,10 +66,26 @@ class ReachDataset:
     scene: Scene
     scene_yaml: str
     true_position: np.ndarray | None = None
+    intent: np.ndarray | None = None
+    switch_time: np.ndarray | None = None
 
     @property
     def num_reaches(self) -> int:
         return len(self.label)
+
+    def frame_intent(self) -> np.ndarray:
+        """(S,) per-frame truth: ``intent``, or each reach's label on every frame."""
+        if self.intent is not None:
+            return self.intent
+        return np.repeat(self.label, np.diff(self.offsets))
+
+    def clean_reaches(self) -> np.ndarray:
+        """Indices of the reaches that are one clean reach: toward an item, no change of
+        mind (every reach of a dataset without ``intent``)."""
+        clean = self.label >= 0
+        if self.switch_time is not None:
+            clean &= ~np.isfinite(self.switch_time)
+        return np.flatnonzero(clean)
 
     def rows(self, r: int) -> slice:
         if not 0 <= r < self.num_reaches:
@@ -94,7 +121,9 @@ class ReachDataset:
         first frame: for a recording stamped with a clock's time."""
         first = self.t[self.offsets[:-1]]
         t = self.t - np.repeat(first, np.diff(self.offsets))
-        return dataclasses.replace(self, t=t, t_arrive=self.t_arrive - first)
+        switch = None if self.switch_time is None else self.switch_time - first
+        return dataclasses.replace(self, t=t, t_arrive=self.t_arrive - first,
+                                   switch_time=switch)
 
     def arrays(self) -> dict[str, np.ndarray]:
         out = {"t": self.t, "z": self.z, "offsets": self.offsets, "label": self.label,
@@ -102,6 +131,8 @@ class ReachDataset:
                "scene": np.array(self.scene_yaml)}
         if self.true_position is not None:
             out["true_position"] = self.true_position
+        if self.intent is not None:
+            out["intent"], out["switch_time"] = self.intent, self.switch_time
         return out
 
     def subset(self, reaches) -> ReachDataset:
@@ -131,9 +162,11 @@ class ReachDataset:
         rows = np.concatenate([np.arange(a, b) for a, b in zip(starts, stops, strict=True)])
         offsets = np.concatenate([[0], np.cumsum(stops - starts)]).astype(np.int64)
         true = None if self.true_position is None else self.true_position[rows]
+        mixed = self.intent is not None
         return ReachDataset(self.t[rows], self.z[rows], offsets, self.label[index],
                             self.subject[index], self.t_arrive[index], self.scene,
-                            self.scene_yaml, true)
+                            self.scene_yaml, true, self.intent[rows] if mixed else None,
+                            self.switch_time[index] if mixed else None)
 
     def save(self, path: str | Path) -> None:
         """Write the ``.npz`` (:func:`~intentsim.systems.shared.output_files.write_npz`:
@@ -178,6 +211,21 @@ def validate(arrays: dict[str, np.ndarray], source: str = "<dataset>") -> ReachD
             fail(f"{name} must have shape ({num},) (one per reach), got {arr.shape}")
     if not np.issubdtype(label.dtype, np.integer):
         fail("label must be integers")
+    intent, switch_time = arrays.get("intent"), arrays.get("switch_time")
+    if (intent is None) != (switch_time is None):
+        fail("intent and switch_time come together (the mixed protocol's truth)")
+    if intent is not None:
+        intent, switch_time = np.asarray(intent), np.asarray(switch_time, dtype=float)
+        if not np.issubdtype(intent.dtype, np.integer) or intent.shape != t.shape:
+            fail(f"intent must be integers, one per frame ({t.size}), got {intent.dtype} "
+                 f"{intent.shape}")
+        bad = np.flatnonzero((intent != NO_ITEM) & ((intent < 0) | (intent >= scene.num_items)))
+        if bad.size:
+            fail(f"intent of row {bad[0]} is {intent[bad[0]]}: an item 0..{scene.num_items - 1}"
+                 f" or {NO_ITEM} (no item)")
+        if switch_time.shape != (num,) or np.isinf(switch_time).any():
+            fail(f"switch_time must be one time or NaN per reach ({num})")
+    moves_to_nothing = label == NO_ITEM if intent is not None else np.zeros(num, bool)
     if not (np.issubdtype(subject.dtype, np.integer) or (
             np.issubdtype(subject.dtype, np.floating) and np.all(np.isfinite(subject))
             and np.all(subject == np.round(subject)))):
@@ -185,7 +233,7 @@ def validate(arrays: dict[str, np.ndarray], source: str = "<dataset>") -> ReachD
             if np.issubdtype(subject.dtype, np.number) else [0]
         fail(f"subject must be integer ids (subject of reach {bad[0]} is "
              f"{subject[bad[0]]})")
-    bad = np.flatnonzero((label < 0) | (label >= scene.num_items))
+    bad = np.flatnonzero(((label < 0) & ~moves_to_nothing) | (label >= scene.num_items))
     if bad.size:
         fail(f"label of reach {bad[0]} is {label[bad[0]]}, outside 0..{scene.num_items - 1}")
     if not np.all(np.isfinite(t)):
@@ -211,8 +259,11 @@ def validate(arrays: dict[str, np.ndarray], source: str = "<dataset>") -> ReachD
         true = np.asarray(true, dtype=float)
         if true.shape != z.shape or not np.all(np.isfinite(true)):
             fail(f"true_position must be finite with shape {z.shape}")
+    if intent is not None:
+        intent = intent.astype(np.int64)
     return ReachDataset(t, z, offsets.astype(np.int64), label.astype(np.int64),
-                        subject.astype(np.int64), t_arrive, scene, scene_yaml, true)
+                        subject.astype(np.int64), t_arrive, scene, scene_yaml, true, intent,
+                        switch_time)
 
 
 def load_reach_dataset(path: str | Path, *, checked: bool = True) -> ReachDataset:

@@ -49,6 +49,27 @@ Two populations ship: :class:`ReachingParams` defaults (the paper world) and
 :func:`surround_population` (the surround world, ``models/surround_scene.yaml``);
 :data:`POPULATIONS` names them.
 
+Reaches that are not one clean reach (issue 25), for the ``mixed`` protocol:
+
+* a **change of mind** (:func:`sample_switch_plan`): at a switch time t_s
+  (20-60 % into the reach) the target moves from item g to item g'. The hand's
+  path is Flash and Henis's superposition ("Arm trajectory modifications during
+  reaching towards visual targets", J. Cogn. Neurosci. 3:220-230, 1991): the
+  initial reach goes on unmodified and a second minimum-jerk movement from g's
+  grasp point to g''s, starting at t_s, is added to it,
+  ``x(t) = x_1(t) + (p_f' − p_f)·s((t − t_s) / T')``, so position, velocity and
+  acceleration stay continuous and the hand ends at g'. T' = T (the initial
+  reach's duration; Flash and Henis fitted the second unit's duration to that of
+  an unperturbed movement of its amplitude, close to T for targets of a table);
+* a **non-reach movement** (:func:`sample_non_reach_plan`): the hand goes to a
+  point that is no item -- toward the body, to the side, or a lift above the
+  rest -- dwells and comes back along the same path (a scratch, a gesture, a
+  pull-back); and **rest**: the hand stays near the rest position, drifting 1-2
+  cm slowly. Their intended item is :data:`NO_ITEM`.
+
+:func:`intended_item` is the per-frame truth: g before t_s, g' from t_s on,
+:data:`NO_ITEM` throughout a non-reach movement.
+
 Plans are flat float vectors (so that a LeafSystem can hold one in its state);
 :data:`PLAN_SIZE` and the ``PLAN_*`` slices name the fields.
 """
@@ -71,7 +92,18 @@ PLAN_ITEM = 11  # intended item index
 PLAN_DWELL = 12  # time at the object before retracting (s); < 0: no retraction
 PLAN_RETRACT_DURATION = 13  # duration of the return (s)
 PLAN_PEAK = 14  # time of the speed peak as a fraction of the reach, in (0, 1); 0.5: min jerk
-PLAN_SIZE = 15
+PLAN_SWITCH_TIME = 15  # time the target changes (s); < 0: no change of mind
+PLAN_PF2 = slice(16, 19)  # the new target's grasp point
+PLAN_SWITCH_DURATION = 19  # duration T' of the added movement (s)
+PLAN_SWITCH_ITEM = 20  # the new target's item index
+PLAN_SIZE = 21
+
+#: The intended "item" of a movement toward no item (a non-reach movement, rest).
+NO_ITEM = -2
+#: Kinds of movement of the mixed protocol, in a plan's terms.
+NON_REACH_KINDS = ("toward_body", "side", "lift", "rest")
+#: Range of the switch time as a fraction of the initial reach (issue 25: 20-60 %).
+SWITCH_FRACTION_RANGE = (0.2, 0.6)
 
 #: Peak-time fractions allowed (the beta profile needs a, b > 1 for zero start/stop
 #: acceleration: 0.25 < k < 0.75).
@@ -276,7 +308,91 @@ def sample_plan(
         peak = float(np.clip(peak + reach_rng.normal(0, params.peak_time_scatter),
                              lo + 0.01, hi - 0.01))
     plan[PLAN_PEAK] = peak
+    plan[PLAN_SWITCH_TIME] = -1.0
+    plan[PLAN_SWITCH_ITEM] = -1.0
     return plan
+
+
+def sample_switch_plan(scene: Scene, item: int, new_item: int, seed: int, subject: int,
+                       reach_index: int, params: ReachingParams | None = None) -> np.ndarray:
+    """A change of mind: ``subject``'s reach to ``item`` (as :func:`sample_plan`) that
+    turns to ``new_item`` at a switch time drawn from :data:`SWITCH_FRACTION_RANGE` of
+    the reach (Flash and Henis's superposition, module docstring)."""
+    if not 0 <= new_item < scene.num_items or new_item == item:
+        raise ValueError(f"the new target must be another item of 0..{scene.num_items - 1}, "
+                         f"got {new_item} (first target {item})")
+    params = params or ReachingParams()
+    plan = sample_plan(scene, item, seed, subject, reach_index, params)
+    rng = np.random.default_rng([seed, subject, reach_index, 0x5C])
+    n, ex, ey = _grasp_face(scene, new_item, plan[PLAN_P0])
+    fx, fy = rng.uniform(-1, 1, 2) * np.asarray(params.grasp_scatter, float)
+    plan[PLAN_PF2] = scene.item_positions[new_item] + params.grasp_standoff * n + fx * ex \
+        + fy * ey
+    fraction = rng.uniform(*SWITCH_FRACTION_RANGE)
+    plan[PLAN_SWITCH_TIME] = plan[PLAN_T_START] + fraction * plan[PLAN_DURATION]
+    plan[PLAN_SWITCH_DURATION] = plan[PLAN_DURATION]
+    plan[PLAN_SWITCH_ITEM] = new_item
+    return plan
+
+
+def sample_non_reach_plan(scene: Scene, kind: str, seed: int, subject: int, reach_index: int,
+                          params: ReachingParams | None = None) -> np.ndarray:
+    """A movement toward no item (module docstring): ``kind`` one of
+    :data:`NON_REACH_KINDS`. Out and back along a bowed minimum-jerk path (the rest: a
+    slow drift of 1-2 cm without return), from the subject's rest as in
+    :func:`sample_plan`; the turning point is kept at least 12 cm from every item."""
+    if kind not in NON_REACH_KINDS:
+        raise ValueError(f"unknown non-reach movement {kind!r}; one of {NON_REACH_KINDS}")
+    params = params or ReachingParams()
+    # The subject's habits and rest exactly as its reaches (sample_plan's draws), toward a
+    # nominal item; only the movement's end point and timing change.
+    plan = sample_plan(scene, 0, seed, subject, reach_index, params)
+    rng = np.random.default_rng([seed, subject, reach_index, 0x5D])
+    p0 = plan[PLAN_P0]
+    up = np.array([0.0, 1.0, 0.0])
+    away = p0 - scene.item_positions.mean(axis=0)
+    away = away - (away @ up) * up
+    away = away / max(np.linalg.norm(away), 1e-9) if np.linalg.norm(away) > 1e-6 \
+        else np.array([0.0, 0.0, 1.0])
+    side = np.cross(up, away) * rng.choice([-1.0, 1.0])
+    offset = {"toward_body": away * rng.uniform(0.08, 0.15) + up * rng.uniform(0.0, 0.05),
+              "side": side * rng.uniform(0.15, 0.25) + up * rng.uniform(0.02, 0.08),
+              "lift": up * rng.uniform(0.10, 0.18) + away * rng.uniform(-0.03, 0.03),
+              "rest": rng.normal(0.0, 0.01, 3)}[kind]
+    pf = p0 + offset
+    for _ in range(20):  # never end at an item: shrink the movement toward the rest
+        if np.min(np.linalg.norm(scene.item_positions - pf, axis=1)) >= 0.12:
+            break
+        pf = p0 + 0.7 * (pf - p0)
+    if np.linalg.norm(pf - p0) < 2e-3:
+        pf = p0 + np.array([0.0, 2e-3, 0.0])
+    plan[PLAN_PF] = pf
+    plan[PLAN_BOW] = np.cross(pf - p0, up) * rng.normal(0.0, 0.1)  # a slight sideways bow
+    plan[PLAN_ITEM] = NO_ITEM
+    if kind == "rest":
+        plan[PLAN_DURATION] = rng.uniform(1.5, 3.0)
+        plan[PLAN_DWELL] = -1.0
+    else:
+        plan[PLAN_DURATION] *= float(np.clip(np.linalg.norm(pf - p0) / 0.3, 0.5, 1.0))
+        plan[PLAN_DWELL] = rng.uniform(0.2, 0.6)
+        plan[PLAN_RETRACT_DURATION] = params.retract_duration_scale * plan[PLAN_DURATION]
+    return plan
+
+
+def intended_item(plan: np.ndarray, t) -> np.ndarray:
+    """Per-time truth: the item the hand is heading for (the new one from the switch
+    time on), :data:`NO_ITEM` for a movement toward no item. Integer array shaped as
+    ``t``."""
+    t = np.asarray(t, dtype=float)
+    item = np.full(t.shape, int(plan[PLAN_ITEM]), dtype=np.int64)
+    if plan[PLAN_SWITCH_TIME] >= 0:
+        item[t >= plan[PLAN_SWITCH_TIME]] = int(plan[PLAN_SWITCH_ITEM])
+    return item
+
+
+def final_item(plan: np.ndarray) -> int:
+    """The item the movement ends at (the new target after a switch; :data:`NO_ITEM`)."""
+    return int(plan[PLAN_SWITCH_ITEM] if plan[PLAN_SWITCH_TIME] >= 0 else plan[PLAN_ITEM])
 
 
 def _grasp_face(scene: Scene, item: int, p0: np.ndarray):
@@ -294,8 +410,12 @@ def _grasp_face(scene: Scene, item: int, p0: np.ndarray):
 
 
 def arrival_time(plan: np.ndarray) -> float:
-    """t_f: the time the hand reaches the object."""
-    return float(plan[PLAN_T_START] + plan[PLAN_DURATION])
+    """t_f: the time the hand reaches the object (the new one after a switch; the turning
+    point of a non-reach movement)."""
+    arrival = float(plan[PLAN_T_START] + plan[PLAN_DURATION])
+    if plan[PLAN_SWITCH_TIME] >= 0:
+        arrival = max(arrival, float(plan[PLAN_SWITCH_TIME] + plan[PLAN_SWITCH_DURATION]))
+    return arrival
 
 
 def end_time(plan: np.ndarray) -> float:
@@ -338,7 +458,7 @@ def kinematics(plan: np.ndarray, t) -> tuple[np.ndarray, np.ndarray]:
     t = np.asarray(t, dtype=float)
     p0, pf, bow = plan[PLAN_P0], plan[PLAN_PF], plan[PLAN_BOW]
     t0, duration = plan[PLAN_T_START], plan[PLAN_DURATION]
-    t_back = arrival_time(plan) + plan[PLAN_DWELL]
+    t_back = t0 + duration + plan[PLAN_DWELL]  # (a change of mind has no retraction)
     retracting = (plan[PLAN_DWELL] >= 0) & (t > t_back)
     # Going out, s runs 0 -> 1; coming back it runs 1 -> 0 along the same path.
     tau_out = (t - t0) / duration
@@ -351,6 +471,12 @@ def kinematics(plan: np.ndarray, t) -> tuple[np.ndarray, np.ndarray]:
     s, s_dot = s[..., None], s_dot[..., None]
     position = p0 + s * (pf - p0) + np.sin(np.pi * s) * bow
     velocity = s_dot * ((pf - p0) + np.pi * np.cos(np.pi * s) * bow)
+    if plan[PLAN_SWITCH_TIME] >= 0:  # Flash and Henis: the added movement toward g'
+        duration2 = plan[PLAN_SWITCH_DURATION]
+        s2, ds2 = _min_jerk((t - plan[PLAN_SWITCH_TIME]) / duration2)
+        shift = plan[PLAN_PF2] - pf
+        position = position + s2[..., None] * shift
+        velocity = velocity + (ds2 / duration2)[..., None] * shift
     return position, velocity
 
 

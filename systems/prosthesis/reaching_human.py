@@ -46,8 +46,11 @@ class ReachingHuman(LeafSystem):
         - time_to_arrive
 
     ``palm_position``/``palm_velocity`` are in the scene frame (m, m/s);
-    ``intended_item`` is the item index; ``time_to_arrive`` is the ground truth
-    t_f − t (s), 0 after arrival.
+    ``intended_item`` is the item index the hand is heading for now (a plan of
+    :func:`~intentsim.systems.prosthesis.reach_kinematics.sample_switch_plan` changes it
+    at its switch time; a non-reach movement's is ``NO_ITEM`` = −2); ``time_to_arrive``
+    is the ground truth t_f − t (s), 0 after arrival. Plans of the mixed protocol are
+    written with :meth:`set_plan`; :meth:`set_seed` resamples a clean reach.
     """
 
     def __init__(self, scene: Scene, params: rk.ReachingParams | None = None, *, seed: int = 0,
@@ -125,7 +128,7 @@ class ReachingHuman(LeafSystem):
         output.SetFromVector(velocity)
 
     def _calc_item(self, context, output):
-        output.SetAtIndex(0, self._plan(context)[rk.PLAN_ITEM])
+        output.SetAtIndex(0, float(rk.intended_item(self._plan(context), context.get_time())))
 
     def _calc_time_to_arrive(self, context, output):
         output.SetAtIndex(0, float(rk.time_to_arrive(self._plan(context),

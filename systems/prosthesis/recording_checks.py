@@ -110,10 +110,14 @@ def check_units(z: np.ndarray, items: np.ndarray, source: str) -> None:
 def check_scene_fit(z: np.ndarray, offsets: np.ndarray, label: np.ndarray,
                     items: np.ndarray, source: str) -> None:
     """Reaches end nearest their labelled item (see the module docstring)."""
+    toward_items = np.flatnonzero(label >= 0)  # not the movements toward no item
+    if toward_items.size == 0:
+        return
     ends = []
-    for rows in _reach_rows(offsets):
+    for rows in np.asarray(_reach_rows(offsets), dtype=object)[toward_items]:
         zr = z[rows]
         ends.append(zr[np.isfinite(zr).all(axis=1)][-1])
+    label = label[toward_items]
     nearest = np.argmin(np.linalg.norm(np.asarray(ends)[:, None, :] - items[None], axis=2),
                         axis=1)
     share = float(np.mean(nearest == label))
