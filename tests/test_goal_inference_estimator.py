@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
+from intentsim.systems.prosthesis import reach_kinematics as rk
 from intentsim.systems.prosthesis.baseline_estimators_core import GOAL_INFERENCE_BETA
 from intentsim.systems.prosthesis.goal_inference_estimator import GoalInference
 
@@ -124,3 +125,42 @@ def test_end_to_end_in_the_prosthesis_diagram():
     assert np.all((run["time_to_arrive"] >= 0) | (run["time_to_arrive"] == -1))
     assert run["predicted_item"][-1] == 0
     assert np.mean(run["predicted_item"][-10:] == 0) == 1.0
+
+
+def test_no_item_leads_until_an_item_has_come_delta_nearer_by_hand():
+    """cost_∅ = C − δ against C + V_g(Q) − V_g(S): K + 1 probabilities, −2 while it leads."""
+    system = GoalInference(TOY, beta=20.0, no_item_margin=0.05)
+    estimator_harness.assert_estimator_contract(system, 3, no_item=True)
+    context = system.CreateDefaultContext()
+    np.testing.assert_allclose(outputs(system, context)["item_probabilities"], 1 / 4)
+    step(system, context, [0.0, 0.0, 0.3], 0.0)  # S
+    step(system, context, [0.0, 0.0, 0.27], 0.1)  # 3 cm nearer item b: not yet delta
+    out = outputs(system, context)
+    assert out["predicted_item"][0] == -2 and out["time_to_arrive"][0] == -1
+    relative = np.array([math.sqrt(0.04 + 0.37**2) - math.sqrt(0.04 + 0.4**2), -0.03,
+                         math.sqrt(0.04 + 0.37**2) - math.sqrt(0.04 + 0.4**2), -0.05])
+    e = np.exp(-20.0 * relative)
+    np.testing.assert_allclose(out["item_probabilities"], e / e.sum())
+    step(system, context, [0.0, 0.0, 0.2], 0.2)  # 10 cm nearer b: b leads
+    assert outputs(system, context)["predicted_item"][0] == 1
+    estimator_harness.assert_outputs_in_range(system, context, no_item=True)
+    with pytest.raises(ValueError, match="no_item_margin"):
+        GoalInference(TOY, no_item_margin=-0.1)
+
+
+def test_a_hand_moving_away_from_every_item_is_no_item_and_never_closes_the_hand():
+    """The controller reads K + 1 probabilities and holds on −2: a pull-back toward the body
+    never shapes or closes the hand."""
+    scene = ps.resolve_scene("prosthesis")
+    plan = rk.sample_non_reach_plan(scene, "toward_body", 0, 0, 3)
+    times = np.arange(0.0, rk.end_time(plan), 1 / 30)
+    positions, _ = rk.kinematics(plan, times)
+    scenario = ps.load_prosthesis_scenario(text=(
+        "source: !Replay {}\nprefilter: !NoPrefilter {}\n"
+        "estimator: !GoalInference {no_item_margin: 0.03}\ncontroller: !GraspController {}\n"))
+    built = build_prosthesis_diagram(scenario, scene=scene, replay_data=(
+        times, positions, -2, float(times[-1]), positions))
+    run = simulate_prosthesis(built)
+    assert run["item_probabilities"].shape[1] == scene.num_items + 1
+    assert set(run["predicted_item"].astype(int).tolist()) <= {-1, -2}
+    assert np.all(run["closing_item"] < 0) and np.all(run["grip"] < 0)

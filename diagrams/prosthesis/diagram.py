@@ -151,7 +151,9 @@ def _make_heading(config: ps.Heading, scene: Scene, period: float, seed: int):
 
 
 def _make_goal_inference(config: ps.GoalInference, scene: Scene, period: float, seed: int):
-    return GoalInference(scene, config.beta, period=period, offset=ESTIMATOR_OFFSET)
+    return GoalInference(scene, config.beta, period=period, offset=ESTIMATOR_OFFSET,
+                         no_item_margin=None if config.no_item_margin < 0
+                         else config.no_item_margin)
 
 
 def _make_goal_filter(config: ps.GoalFilter, scene: Scene, period: float, seed: int):
@@ -337,7 +339,8 @@ def _add_grasp_loop(builder, config: ps.GraspController, scene: Scene, period: f
     if oracle:  # the reference is timed by the TRUE time to arrive, never by the palm
         params = params.timed_by_estimate()
     controller = builder.AddNamedSystem("grasp_controller", GraspController(
-        scene, params, config.hand, period=period, offset=CONTROLLER_OFFSET))
+        scene, params, config.hand, period=period, offset=CONTROLLER_OFFSET,
+        no_item=judges_no_item(estimator, scene)))
     hand = builder.AddNamedSystem("hand", ProstheticHand(config.hand, period=period,
                                                          offset=HAND_OFFSET))
     for name in ("item_probabilities", "predicted_item", "time_to_arrive"):
@@ -355,6 +358,12 @@ def _add_grasp_loop(builder, config: ps.GraspController, scene: Scene, period: f
     return controller, hand
 
 
+def judges_no_item(estimator, scene: Scene) -> bool:
+    """Whether ``estimator`` judges "no item": its ``item_probabilities`` has K + 1 entries
+    (the last one "no item"; the contract's ``predicted_item`` −2)."""
+    return estimator.GetOutputPort("item_probabilities").size() == scene.num_items + 1
+
+
 def _add_visualizer(builder, meshcat, scene, period, logged, estimator, hand=None):
     """Draw each frame as the logs record it: truth sampled at the frame time, and
     the estimate made from that frame (the visualiser runs after the estimator)."""
@@ -364,7 +373,8 @@ def _add_visualizer(builder, meshcat, scene, period, logged, estimator, hand=Non
     frame = "scene" if isinstance(estimator, IntentParticleFilter3D) else "plane"
     viz = builder.AddNamedSystem("visualizer", ProsthesisVisualizer(
         meshcat, scene, num_particles, period=period, offset=VISUALIZER_OFFSET,
-        particle_frame=frame, hand=hand is not None))
+        particle_frame=frame, hand=hand is not None,
+        no_item=estimator is not None and judges_no_item(estimator, scene)))
     if hand is not None:
         for name in ("grip", "aperture"):
             builder.Connect(hand.GetOutputPort(name), viz.GetInputPort(name))

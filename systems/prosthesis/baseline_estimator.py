@@ -17,13 +17,15 @@ from intentsim.systems.prosthesis.scene import Scene
 from intentsim.systems.shared.system_contexts import check_timing, declare_periodic_update
 
 
-def declare_estimate_outputs(system: LeafSystem, num_items: int, period: float, offset: float,
-                             update) -> dict:
+def declare_estimate_outputs(system: LeafSystem, num_probabilities: int, period: float,
+                             offset: float, update) -> dict:
     """Declare on ``system`` the estimator contract as state outputs (uniform
-    probabilities, −1, −1 before the first decision) and ``update`` as its periodic
-    (``period``, ``offset``) and forced discrete update; returns {port name: state index}."""
+    probabilities over K items, or K + 1 with "no item" last; −1, −1 before the first
+    decision) and ``update`` as its periodic (``period``, ``offset``) and forced discrete
+    update; returns {port name: state index}."""
     outputs = {
-        "item_probabilities": system.DeclareDiscreteState(BasicVector(core.uniform(num_items))),
+        "item_probabilities": system.DeclareDiscreteState(
+            BasicVector(core.uniform(num_probabilities))),
         "predicted_item": system.DeclareDiscreteState(BasicVector([-1.0])),
         "time_to_arrive": system.DeclareDiscreteState(BasicVector([-1.0])),
     }
@@ -51,17 +53,20 @@ class BaselineEstimator(LeafSystem):
     so ``CalcForcedDiscreteVariableUpdate`` steps the system by one frame.
     """
 
-    def __init__(self, scene: Scene, memory, *, period: float, offset: float):
+    def __init__(self, scene: Scene, memory, *, period: float, offset: float,
+                 no_item: bool = False):
         super().__init__()
         self._items = core.check_items(scene.item_positions)
+        # K probabilities, or K + 1 for an estimator that judges "no item" (the last one)
+        self._num_probabilities = len(self._items) + int(no_item)
         self._period, offset = check_timing(period, offset)
         self._measurement = self.DeclareVectorInputPort("measurement", 3)
         self._valid = self.DeclareVectorInputPort("measurement_valid", 1)
         self._initial_memory = np.asarray(memory, dtype=float)
         self._memory_index = self.DeclareDiscreteState(
             BasicVector(self._initial_memory)) if self._initial_memory.size else None
-        self._outputs = declare_estimate_outputs(self, len(self._items), self._period, offset,
-                                                 self._update)
+        self._outputs = declare_estimate_outputs(self, self._num_probabilities, self._period,
+                                                 offset, self._update)
 
     @property
     def period(self) -> float:
@@ -78,7 +83,7 @@ class BaselineEstimator(LeafSystem):
         if self._memory_index is not None:
             context.SetDiscreteState(self._memory_index, self._initial_memory)
         context.SetDiscreteState(self._outputs["item_probabilities"],
-                                 core.uniform(len(self._items)))
+                                 core.uniform(self._num_probabilities))
         context.SetDiscreteState(self._outputs["predicted_item"], [-1.0])
         context.SetDiscreteState(self._outputs["time_to_arrive"], [-1.0])
 

@@ -52,11 +52,15 @@ GOAL_INFERENCE_BETA = 200.0
 _MIN_LENGTH = 1e-12
 
 
+#: ``predicted_item`` of an estimator that judges the hand is heading for no item.
+NO_ITEM = -2
+
+
 class Estimate(NamedTuple):
     """One estimator output, in the port contract's units."""
 
-    item_probabilities: np.ndarray  # (K,)
-    predicted_item: int  # index, or -1 (undecided / tie)
+    item_probabilities: np.ndarray  # (K,), or (K + 1,) with "no item" last
+    predicted_item: int  # index, -1 (undecided / tie) or NO_ITEM (-2, "no item")
     time_to_arrive: float  # seconds, or -1 (not estimated)
 
 
@@ -234,17 +238,29 @@ def goal_costs(items: np.ndarray, start: np.ndarray, current: np.ndarray,
 
 def goal_inference_estimate(items: np.ndarray, path: PathState,
                             beta: float = GOAL_INFERENCE_BETA,
-                            min_speed: float = MIN_SPEED) -> Estimate:
+                            min_speed: float = MIN_SPEED,
+                            no_item_margin: float | None = None) -> Estimate:
     """P(g | ξ_S→Q) ∝ exp(−β cost_g) (uniform prior), argmin cost, and the time to
     arrive V_ĝ(Q) / speed. Undecided (uniform, −1, −1) before the first sample; at
-    S itself every cost is 0 (a tie, −1)."""
+    S itself every cost is 0 (a tie, −1).
+
+    ``no_item_margin`` δ (m; None: no such hypothesis) adds "no item" as a goal that
+    the hand always comes δ nearer to, V_∅(Q) − V_∅(S) ≡ −δ, so cost_∅ = C(ξ_S→Q) − δ:
+    it is the most likely goal until some item's distance has shrunk by more than δ
+    since S (a hand at rest, moving away from or past every item); its probability is
+    the last of K + 1 and its decision :data:`NO_ITEM`."""
+    num = len(items) + (no_item_margin is not None)
     if path.count == 0:
-        return Estimate(uniform(len(items)), -1, -1.0)
+        return Estimate(uniform(num), -1, -1.0)
     # C(ξ_S→Q) is common to every goal: decided and normalised without it, so that adding
     # it cannot round a near-tie one way or the other (hypothesis found a 1e-8 m tie that
     # a path length of 4 m decided).
     costs = goal_costs(items, path.start, path.last, 0.0)
+    if no_item_margin is not None:
+        costs = np.append(costs, -float(no_item_margin))
     predicted = decide(-costs)
+    if predicted == len(items):
+        return Estimate(softmax(-costs, 1.0 / beta), NO_ITEM, -1.0)
     tta = -1.0
     if predicted >= 0:
         tta = time_to_arrive(float(np.linalg.norm(items[predicted] - path.last)),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from intentsim.systems.prosthesis import baseline_estimators_core as core
@@ -56,6 +58,13 @@ class GoalInference(BaselineEstimator):
     log-probability of −0.405 (uniform: −1.386; the held-out optimum would be
     about 100 /m, −0.354).
 
+    **"No item"** (``no_item_margin`` δ, metres; None: the K items only): a goal the hand
+    always comes δ nearer to, cost_∅ = C(ξ_S→Q) − δ, so it leads until some item has come
+    δ nearer since S (see
+    :func:`~intentsim.systems.prosthesis.baseline_estimators_core.goal_inference_estimate`);
+    then ``item_probabilities`` has K + 1 entries, "no item" last, and
+    ``predicted_item`` is −2 while it leads.
+
     ``measurement_valid`` ≤ 0.5 (unconnected: valid) or a NaN coordinate means no
     measurement this frame: the state and the outputs stay as they are, and the
     next valid step spans the gap. The first valid frame (S) is always
@@ -76,10 +85,15 @@ class GoalInference(BaselineEstimator):
     """
 
     def __init__(self, scene: Scene, beta: float = core.GOAL_INFERENCE_BETA, *,
-                 period: float = 1.0 / 30.0, offset: float = 0.002):
+                 period: float = 1.0 / 30.0, offset: float = 0.002,
+                 no_item_margin: float | None = None):
+        if no_item_margin is not None and not (math.isfinite(no_item_margin)
+                                               and no_item_margin >= 0):
+            raise ValueError(f"no_item_margin: must be >= 0 m, got {no_item_margin!r}")
         super().__init__(scene, self._pack(core.initial_path_state()), period=period,
-                         offset=offset)
+                         offset=offset, no_item=no_item_margin is not None)
         self._beta = check_positive(beta, "beta")
+        self._no_item_margin = no_item_margin
 
     @property
     def warmup_frames(self) -> int:
@@ -108,4 +122,5 @@ class GoalInference(BaselineEstimator):
 
     def _estimate(self, memory, z, t):
         path = core.extend_path(self._unpack(memory), z, t)
-        return self._pack(path), core.goal_inference_estimate(self._items, path, self._beta)
+        return self._pack(path), core.goal_inference_estimate(
+            self._items, path, self._beta, no_item_margin=self._no_item_margin)

@@ -53,7 +53,7 @@ class GraspController(LeafSystem):
 
     def __init__(self, scene: Scene, params: core.GraspControllerParams | None = None,
                  hand_params: hand.HandParams | None = None, *, period: float = 1.0 / 30.0,
-                 offset: float = 0.0):
+                 offset: float = 0.0, no_item: bool = False):
         super().__init__()
         self._params = core.GraspControllerParams() if params is None else params
         self._params.validate()
@@ -63,8 +63,9 @@ class GraspController(LeafSystem):
             raise ValueError(f"period must be > 0 and offset >= 0, got {period!r}, {offset!r}")
         self._plan = core.GraspPlan.of(scene, hand_params, period=period)
         self._window = self._params.history_frames
+        # K probabilities, K + 1 from an estimator that judges "no item" (its last entry)
         self._probabilities = self.DeclareVectorInputPort("item_probabilities",
-                                                          scene.num_items)
+                                                          scene.num_items + int(no_item))
         self._predicted = self.DeclareVectorInputPort("predicted_item", 1)
         self._time_to_arrive = self.DeclareVectorInputPort("time_to_arrive", 1)
         self._palm = self.DeclareVectorInputPort("palm_position", 3)

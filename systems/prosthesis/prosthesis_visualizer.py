@@ -157,7 +157,7 @@ class ProsthesisVisualizer(MeshcatSignalVisualizer):
     def __init__(self, meshcat, scene: Scene, num_particles: int, period: float = 1.0 / 30.0,
                  *, max_time_to_arrive: float = 3.0, prefix: str = "/prosthesis",
                  offset: float = 0.0, set_view: bool = True, particle_frame: str = "plane",
-                 hand: bool = False):
+                 hand: bool = False, no_item: bool = False):
         super().__init__(meshcat, period, offset, prefix)
         if not isinstance(scene, Scene):
             raise TypeError(f"scene must be an intentsim Scene, got {type(scene).__name__}")
@@ -176,7 +176,9 @@ class ProsthesisVisualizer(MeshcatSignalVisualizer):
         self._num_particles = int(num_particles)
         self._max_time_to_arrive = float(max_time_to_arrive)
         k = scene.num_items
-        for name, size in [("true_palm", 3), ("measured_palm", 3), ("item_probabilities", k),
+        self._num_probabilities = k + int(no_item)  # the last entry: "no item"
+        for name, size in [("true_palm", 3), ("measured_palm", 3),
+                           ("item_probabilities", self._num_probabilities),
                            ("predicted_item", 1), ("intended_item", 1), ("time_to_arrive", 1),
                            ("true_time_to_arrive", 1)]:
             self.DeclareVectorInputPort(name, size)
@@ -344,7 +346,8 @@ class ProsthesisVisualizer(MeshcatSignalVisualizer):
 
     def _publish_items(self, context, t: float) -> None:
         k = self._scene.num_items
-        p = md.sanitized_probabilities(self.GetInputPort("item_probabilities").Eval(context), k)
+        p = md.sanitized_probabilities(self.GetInputPort("item_probabilities").Eval(context),
+                                       self._num_probabilities)[:k]
         predicted = md.decode_index(self.GetInputPort("predicted_item").Eval(context), k)
         intended = md.decode_index(self.GetInputPort("intended_item").Eval(context), k)
         for i, path in enumerate(self._item_paths):
