@@ -32,6 +32,12 @@ Columns (any order; names exact, surrounding spaces ignored):
     same on every row of a reach. Without this column a reach's ``t_arrive``
     is its last ``t``: the recording is taken to be segmented at arrival, as
     the paper's GUI segmentation did.
+``intent``, ``switch_time`` (optional, together: a mixed recording, issue 25)
+    ``intent`` is the per-frame truth: the item the hand is heading for on that
+    frame (a name or index, as ``label``) or ``none``; ``switch_time`` the time
+    (s, from the reach's start) a change of mind turns the reach, empty for a
+    reach without one, the same on every row of a reach. With them ``label``
+    may be ``none`` (a movement toward no item).
 
 Any other column is an error naming it (a misspelt ``t_arrive`` would
 otherwise be silently ignored). Every error is a :class:`ReachCsvError` (a
@@ -55,14 +61,21 @@ from pathlib import Path
 
 import numpy as np
 
-from intentsim.systems.prosthesis.reach_dataset import DatasetError, ReachDataset, validate
+from intentsim.systems.prosthesis.reach_dataset import (
+    NO_ITEM,
+    DatasetError,
+    ReachDataset,
+    validate,
+)
 from intentsim.systems.prosthesis.scene import Scene
 from intentsim.systems.shared.output_files import open_output
 
 #: Required columns, in the order :func:`write_reach_csv` writes them.
 COLUMNS = ("reach", "subject", "label", "t", "x", "y", "z")
 #: Optional columns.
-OPTIONAL_COLUMNS = ("t_arrive",)
+OPTIONAL_COLUMNS = ("t_arrive", "intent", "switch_time")
+#: The cell of ``label`` / ``intent`` for "no item".
+NONE_CELL = "none"
 
 
 class ReachCsvError(DatasetError):
@@ -104,10 +117,13 @@ class _Row:
         return self.number(column)
 
 
-def _label_index(row: _Row, scene: Scene) -> int:
-    text = row.cells["label"]
+def _label_index(row: _Row, scene: Scene, column: str = "label",
+                 allow_none: bool = False) -> int:
+    text = row.cells[column]
+    if allow_none and text == NONE_CELL and NONE_CELL not in scene.item_names:
+        return NO_ITEM
     if text == "":
-        row.fail("label", "empty (need an item name or a 0-based item index)")
+        row.fail(column, "empty (need an item name or a 0-based item index)")
     by_name = scene.item_names.index(text) if text in scene.item_names else None
     by_index = None
     try:
@@ -116,13 +132,13 @@ def _label_index(row: _Row, scene: Scene) -> int:
         pass
     if by_index is not None and not 0 <= by_index < scene.num_items:
         if by_name is None:
-            row.fail("label", f"item index {by_index} outside 0..{scene.num_items - 1}")
+            row.fail(column, f"item index {by_index} outside 0..{scene.num_items - 1}")
         by_index = None
     if by_name is not None and by_index is not None and by_name != by_index:
-        row.fail("label", f"{text!r} is ambiguous: the name of item {by_name} and the index "
+        row.fail(column, f"{text!r} is ambiguous: the name of item {by_name} and the index "
                           f"of item {by_index} ({scene.item_names[by_index]!r})")
     if by_name is None and by_index is None:
-        row.fail("label", f"{text!r} is neither an item of the scene {list(scene.item_names)} "
+        row.fail(column, f"{text!r} is neither an item of the scene {list(scene.item_names)} "
                           f"nor an index 0..{scene.num_items - 1}")
     return by_name if by_name is not None else by_index
 
@@ -143,18 +159,24 @@ def _header(source: str, header: list[str] | None) -> list[str]:
     if unknown:
         raise ReachCsvError(f"{source}: row 1 (header): unknown columns {unknown} (allowed: "
                             f"{', '.join(COLUMNS + OPTIONAL_COLUMNS)})")
+    if ("intent" in names) != ("switch_time" in names):
+        raise ReachCsvError(f"{source}: row 1 (header): intent and switch_time come together "
+                            "(a mixed recording's truth)")
     return names
 
 
 class _Reach:
     """A reach being read: its id, first row, constants and samples."""
 
-    def __init__(self, row: _Row, label: int, subject: int, t_arrive: float | None):
+    def __init__(self, row: _Row, label: int, subject: int, t_arrive: float | None,
+                 switch_time: float | None = None):
         self.id, self.first_line = row.cells["reach"], row.line
         self.label, self.subject, self.t_arrive = label, subject, t_arrive
+        self.switch_time = switch_time
         self.last_line = row.line
         self.t: list[float] = []
         self.z: list[tuple[float, float, float]] = []
+        self.intent: list[int] = []
 
     def where(self) -> str:
         return f"reach {self.id!r} (rows {self.first_line}-{self.last_line})"
@@ -176,7 +198,7 @@ def read_reach_csv(path: str | Path, scene: Scene, scene_yaml: str | None = None
         with open(path, newline="", encoding="utf-8-sig") as f:
             reader = csv.reader(f)
             names = _header(source, next(reader, None))
-            has_t_arrive = "t_arrive" in names
+            has_t_arrive, mixed = "t_arrive" in names, "intent" in names
             for cells in reader:
                 if not cells:  # a blank line
                     continue
@@ -185,7 +207,7 @@ def read_reach_csv(path: str | Path, scene: Scene, scene_yaml: str | None = None
                     row.fail(None, f"{len(cells)} cells, but the header has {len(names)} "
                                    f"columns")
                 row.cells = {n: c.strip() for n, c in zip(names, cells, strict=True)}
-                _read_row(row, scene, has_t_arrive, reaches, seen)
+                _read_row(row, scene, has_t_arrive, mixed, reaches, seen)
     except UnicodeDecodeError as e:
         raise ReachCsvError(f"{source}: not a UTF-8 text file ({e.reason})") from None
     except csv.Error as e:
@@ -195,12 +217,15 @@ def read_reach_csv(path: str | Path, scene: Scene, scene_yaml: str | None = None
     return _to_dataset(source, reaches, scene, scene_yaml)
 
 
-def _read_row(row: _Row, scene: Scene, has_t_arrive: bool, reaches: list[_Reach],
-              seen: dict[str, _Reach]) -> None:
+def _read_row(row: _Row, scene: Scene, has_t_arrive: bool, mixed: bool,
+              reaches: list[_Reach], seen: dict[str, _Reach]) -> None:
     reach_id = row.cells["reach"]
     if reach_id == "":
         row.fail("reach", "empty (every row needs the id of its reach)")
-    label = _label_index(row, scene)
+    label = _label_index(row, scene, allow_none=mixed)
+    switch_time = None
+    if mixed:
+        switch_time = math.nan if row.cells["switch_time"] == "" else row.number("switch_time")
     subject = row.integer("subject")
     if subject < 0:
         row.fail("subject", f"{subject} is negative (subject ids are integers >= 0)")
@@ -212,15 +237,18 @@ def _read_row(row: _Row, scene: Scene, has_t_arrive: bool, reaches: list[_Reach]
             row.fail("reach", f"reach {reach_id!r} appears again after reach {current.id!r}; "
                               f"its rows {earlier.first_line}-{earlier.last_line} must be "
                               "contiguous")
-        current = _Reach(row, label, subject, t_arrive)
+        current = _Reach(row, label, subject, t_arrive, switch_time)
         reaches.append(current)
         seen[reach_id] = current
     else:
         for column, value, expected in (("label", label, current.label),
                                         ("subject", subject, current.subject),
-                                        ("t_arrive", t_arrive, current.t_arrive)):
-            if value != expected:
-                shown = (scene.item_names[expected] if column == "label" else expected)
+                                        ("t_arrive", t_arrive, current.t_arrive),
+                                        ("switch_time", switch_time, current.switch_time)):
+            if value != expected and not (column == "switch_time" and math.isnan(value)
+                                          and math.isnan(expected)):
+                shown = (scene.item_names[expected] if column == "label" and expected >= 0
+                         else expected)
                 row.fail(column, f"{row.cells[column]!r} differs from {shown!r} on row "
                                  f"{current.first_line}: constant within reach {reach_id!r}")
     t = row.number("t")
@@ -236,6 +264,8 @@ def _read_row(row: _Row, scene: Scene, has_t_arrive: bool, reaches: list[_Reach]
                              "frame leaves all three empty)")
     current.t.append(t)
     current.z.append(xyz)
+    if mixed:
+        current.intent.append(_label_index(row, scene, "intent", allow_none=True))
     current.last_line = row.line
 
 
@@ -268,6 +298,9 @@ def _to_dataset(source: str, reaches: list[_Reach], scene: Scene,
         "t_arrive": np.array(t_arrive, dtype=float),
         "scene": np.array(scene.to_yaml() if scene_yaml is None else scene_yaml),
     }
+    if reaches[0].switch_time is not None:
+        arrays["intent"] = np.array([v for r in reaches for v in r.intent], dtype=np.int64)
+        arrays["switch_time"] = np.array([r.switch_time for r in reaches], dtype=float)
     dataset = validate(arrays, source)
     if dataset.scene.item_names != scene.item_names:
         raise ValueError(f"{source}: scene_yaml names items {list(dataset.scene.item_names)}, "
@@ -279,21 +312,29 @@ def _float_cell(value: float) -> str:
     return "" if math.isnan(value) else repr(float(value))
 
 
+def _item_cell(index: int) -> str:
+    return NONE_CELL if index == NO_ITEM else str(int(index))
+
+
 def write_reach_csv(dataset: ReachDataset, path: str | Path) -> int:
     """Write ``dataset`` as a reach CSV (columns :data:`COLUMNS` + ``t_arrive``).
 
     Written atomically (a partial file never replaces a good one). Returns the
     number of data rows (frames). ``true_position`` is not written.
     """
+    mixed = dataset.intent is not None
     with open_output(path, "w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f, lineterminator="\n")
-        writer.writerow(COLUMNS + OPTIONAL_COLUMNS)
+        writer.writerow(COLUMNS + (OPTIONAL_COLUMNS if mixed else OPTIONAL_COLUMNS[:1]))
         for r in range(dataset.num_reaches):
             rows = dataset.rows(r)
-            constant = (str(r), str(int(dataset.subject[r])), str(int(dataset.label[r])))
+            constant = (str(r), str(int(dataset.subject[r])), _item_cell(dataset.label[r]))
             t_arrive = _float_cell(dataset.t_arrive[r])
-            for t, (x, y, z) in zip(dataset.t[rows].tolist(), dataset.z[rows].tolist(),
-                                    strict=True):
-                writer.writerow(constant + (_float_cell(t), _float_cell(x),
-                                            _float_cell(y), _float_cell(z), t_arrive))
+            intents = dataset.intent[rows].tolist() if mixed else [None] * (rows.stop - rows.start)
+            switch = (_float_cell(dataset.switch_time[r]),) if mixed else ()
+            for t, (x, y, z), intent in zip(dataset.t[rows].tolist(), dataset.z[rows].tolist(),
+                                            intents, strict=True):
+                writer.writerow(constant + (_float_cell(t), _float_cell(x), _float_cell(y),
+                                            _float_cell(z), t_arrive)
+                                + ((_item_cell(intent),) + switch if mixed else ()))
     return int(dataset.t.size)
