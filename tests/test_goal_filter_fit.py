@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from intentsim.diagrams.prosthesis import goal_filter_fit as fit
+from intentsim.diagrams.prosthesis.dataset import generate_prosthesis_dataset
 from intentsim.systems.prosthesis import goal_filter_core as gf
 from intentsim.systems.prosthesis.reach_dataset import validate
 from intentsim.systems.prosthesis.scene import make_scene
@@ -62,27 +63,64 @@ def dataset():
 
 
 @pytest.fixture(scope="module")
+def mixed_dataset():
+    return generate_prosthesis_dataset(world="surround", num_subjects=2, reaches_per_subject=16,
+                                       protocol="mixed", seed=2)
+
+
+@pytest.fixture(scope="module")
 def model(dataset):
     return fit.train_goal_filter(dataset, np.arange(dataset.num_reaches))
 
 
-def test_gradient_matches_finite_differences(dataset):
+@pytest.mark.parametrize("mixed", [False, True])
+def test_gradient_matches_finite_differences(dataset, mixed_dataset, mixed):
+    """On clean reaches (K hypotheses) and on the mixed protocol (K + 1, "no item" with
+    its own weights ν; per-frame labels that change at a switch)."""
+    data = mixed_dataset if mixed else dataset
     template = fit.default_template()
-    batch = fit.reach_batch(template, dataset, np.arange(8))
+    batch = fit.reach_batch(template, data, np.arange(8))
+    assert batch.has_no_item == mixed
     phi, _ = fit._standardised_cues(template, batch)
+    assert phi.shape[-2] == batch.num_items + int(mixed)
     weights = fit.frame_weights(batch)
     rng = np.random.default_rng(1)
     theta = np.append(rng.normal(0.0, 0.5, phi.shape[-1]), -2.0)
     f = phi.shape[-1]
-    _, _, grad = fit.filter_batch(phi, batch.used, theta[:f], theta[f], batch.labels, weights)
+    labels = batch.frame_labels
+    _, _, grad = fit.filter_batch(phi, batch.used, theta[:f], theta[f], labels, weights)
     for i in range(f + 1):
         e = np.zeros(f + 1)
         e[i] = 1e-6
         _, up, _ = fit.filter_batch(phi, batch.used, (theta + e)[:f], (theta + e)[f],
-                                    batch.labels, weights)
+                                    labels, weights)
         _, down, _ = fit.filter_batch(phi, batch.used, (theta - e)[:f], (theta - e)[f],
-                                      batch.labels, weights)
+                                      labels, weights)
         assert grad[i] == pytest.approx((up - down) / 2e-6, rel=1e-5, abs=1e-8)
+
+
+def test_movements_toward_no_item_give_the_filter_a_no_item_hypothesis(mixed_dataset, tmp_path):
+    model = fit.train_goal_filter(mixed_dataset, np.arange(mixed_dataset.num_reaches))
+    assert model.judges_no_item
+    assert model.no_item_weights.shape == (2 + len(model.cue_names),)
+    model.save(tmp_path / "g.npz")
+    again = gf.load_goal_filter(tmp_path / "g.npz")
+    np.testing.assert_array_equal(again.no_item_weights, model.no_item_weights)
+    items = mixed_dataset.scene.item_positions
+    none = [r for r in range(mixed_dataset.num_reaches) if mixed_dataset.label[r] == -2]
+    clean = mixed_dataset.clean_reaches()
+    said_none = []
+    for r in none:
+        p, predicted, tta = gf.run_reach(model, items, *mixed_dataset.reach(r))
+        assert p.shape[1] == len(items) + 1
+        np.testing.assert_allclose(p.sum(axis=1), 1.0)
+        assert np.all(tta[predicted == -2] == -1.0)
+        said_none.append(np.mean(predicted[5:] == -2))
+    right = [np.mean(gf.run_reach(model, items, *mixed_dataset.reach(r))[1][-5:]
+                     == mixed_dataset.label[r]) for r in clean]
+    assert np.mean(said_none) > 0.5 and np.mean(right) > 0.8  # fitted on these: a sanity bar
+    clean_model = fit.train_goal_filter(mixed_dataset, clean)
+    assert not clean_model.judges_no_item  # nothing toward no item to learn it from
 
 
 def test_fit_is_deterministic_and_beats_w_zero(dataset, model):

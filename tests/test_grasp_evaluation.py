@@ -149,3 +149,30 @@ def test_a_dataset_from_before_grasps_takes_the_shipped_worlds_grasps(tiny, tmp_
                      "--jobs", "1", "--json", str(out)]) == 0
     assert "using the grasps and widths of the shipped paper world" in capsys.readouterr().err
     assert json.loads(out.read_text())["success_rate"]["oracle"] == 1.0
+
+
+def test_false_closes_by_hand():
+    """A close during a movement toward no item, or on the item a change of mind gave up,
+    is false; a close on the new target is not."""
+    none = np.array([-2, -2, -2, -2])
+    assert grasp.false_close([-1, -1, 2, 2], none)
+    assert not grasp.false_close([-1, -1, -1, -1], none)
+    switch = np.array([1, 1, 3, 3])
+    assert grasp.false_close([-1, 1, 1, -1], switch)  # closing on the given-up item 1
+    assert not grasp.false_close([-1, -1, 3, 3], switch)
+
+
+def test_false_closes_are_counted_on_the_movements_that_are_not_clean_reaches():
+    data = generate_prosthesis_dataset(world="surround", num_subjects=1, reaches_per_subject=8,
+                                       protocol="mixed", seed=0)
+    clean = set(data.clean_reaches().tolist())
+    runs = [{"reach": r, "closing_item": np.full(len(data.reach(r)[0]), 0 if r % 2 else -1)}
+            for r in range(data.num_reaches)]
+    table = grasp.false_closes(runs, data)
+    others = [r for r in range(data.num_reaches) if r not in clean]
+    # the odd movements close on item 0: false toward no item, or if 0 was given up
+    expected = [r for r in others if r % 2 and (data.label[r] == -2
+                                                or data.intent[data.rows(r)][0] == 0)]
+    assert table["movements"] == len(others) and table["false_closes"] == len(expected)
+    minutes = sum(np.ptp(data.reach(r)[0]) for r in others) / 60
+    assert table["per_minute"] == pytest.approx(len(expected) / minutes)

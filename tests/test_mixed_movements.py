@@ -152,7 +152,7 @@ def test_mixed_scores_by_hand():
                                        "switches": 2}
 
 
-def test_evaluate_on_mixed_data_scores_every_method_and_trains_on_clean_reaches(monkeypatch):
+def test_evaluate_on_mixed_data_scores_every_method_and_trains_on_its_folds(monkeypatch):
     data = generate_prosthesis_dataset(world="surround", num_subjects=3, reaches_per_subject=16,
                                        protocol="mixed", seed=1)
     trained_on = []
@@ -167,7 +167,13 @@ def test_evaluate_on_mixed_data_scores_every_method_and_trains_on_clean_reaches(
     request = ev.EvaluationRequest("goal-filter", data, cv="subject", folds=3, warmup=5)
     result, _ = ev.evaluate(request)
     clean = set(data.clean_reaches().tolist())
-    assert trained_on and all(set(reaches) <= clean for reaches in trained_on)
+    # the goal filter learns from every movement of its folds ("no item" among them),
+    # never from the subject it is scored on
+    assert len(trained_on) == 3
+    for reaches in trained_on:
+        assert set(reaches) - clean and len(set(data.subject[reaches].tolist())) == 2
+    # it learnt "no item" from them: it says so on some frames toward no item
+    assert result["mixed"]["false_intent_rate"] < 1.0
     for table in (result, *result["baselines"].values()):
         mixed = table["mixed"]
         assert 0 <= mixed["frame_accuracy"] <= 1 and mixed["none_frames"] > 0

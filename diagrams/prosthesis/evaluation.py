@@ -177,8 +177,8 @@ def score_runs(runs: list[dict], dataset: ReachDataset, *, skip: int,
 def fold_strata(dataset: ReachDataset) -> tuple[np.ndarray, int]:
     """(labels, number of strata) the folds are made from: the items of the clean reaches,
     and in a mixed data set one more stratum for its other movements (changes of mind,
-    movements toward no item; so every fold holds some). The trained methods train on the
-    clean reaches of a fold's training part only, so those must hold every item."""
+    movements toward no item; so every fold holds some). An HMM bank trains on the clean
+    reaches of a fold's training part only, so those must hold every item."""
     k = dataset.scene.num_items
     other = np.ones(dataset.num_reaches, dtype=bool)
     other[dataset.clean_reaches()] = False
@@ -265,18 +265,25 @@ class Trainer:
     """How a trained method is fitted on the reaches it is not scored on: its
     configuration from ``--model`` (``config(model, scene)``), its fit into a model file
     (``train(dataset, reaches, config, seed, path, note)``), its name in the table and the
-    key of its training in the JSON."""
+    key of its training in the JSON; ``per_frame``: it learns from every movement of a
+    mixed data set with its per-frame truth (the goal filter, whose "no item" comes from
+    them), else from the clean reaches only (an HMM bank: one model per item)."""
 
     label: str
     config_key: str
     config: object
     train: object
+    per_frame: bool = False
+
+    def training_reaches(self, dataset: ReachDataset) -> np.ndarray:
+        """The reaches of ``dataset`` this method may learn from."""
+        return np.arange(dataset.num_reaches) if self.per_frame else dataset.clean_reaches()
 
 
 #: The methods :func:`trained_runs` fits per fold (the others need no training).
 TRAINERS = {"hmm": Trainer("HMM", "hmm_config", _bank_config, _train_on),
             "goal-filter": Trainer("goal filter", "goal_filter_config", _goal_config,
-                                   _train_goal)}
+                                   _train_goal, per_frame=True)}
 
 
 class RequestError(ValueError):
@@ -421,7 +428,7 @@ def trained_runs(request: EvaluationRequest, scenario: ps.ProsthesisScenario,
     config = trainer.config(request.model, dataset.scene)
     with tempfile.TemporaryDirectory() as tmp:
         if test is not None:
-            path = trainer.train(dataset, dataset.clean_reaches(), config, request.seed,
+            path = trainer.train(dataset, trainer.training_reaches(dataset), config, request.seed,
                                  Path(tmp) / "model.npz", trainer.label if note else None)
             return (run_reaches(with_model(path), test, range(test.num_reaches), engine,
                                 desc=f"{trainer.label} (held-out file)", post_time=post_time),
@@ -431,7 +438,7 @@ def trained_runs(request: EvaluationRequest, scenario: ps.ProsthesisScenario,
         fold_sets = make_folds(request.cv or CV_DEFAULT, labels, dataset.subject,
                                request.folds, request.seed, strata)
         for f, held_out in enumerate(fold_sets):
-            train = np.setdiff1d(dataset.clean_reaches(), held_out)
+            train = np.setdiff1d(trainer.training_reaches(dataset), held_out)
             name = f"{trainer.label} fold {f + 1}/{len(fold_sets)}"
             path = trainer.train(dataset, train, config, request.seed + f,
                                  Path(tmp) / f"fold{f}.npz", name if note else None)

@@ -70,7 +70,7 @@ from scipy import optimize
 
 from intentsim.systems.prosthesis import baseline_estimators_core as core
 from intentsim.systems.prosthesis import goal_filter_core as gf
-from intentsim.systems.prosthesis.reach_dataset import ReachDataset
+from intentsim.systems.prosthesis.reach_dataset import NO_ITEM, ReachDataset
 
 #: The cues and time-to-arrive features of the shipped configuration (the module
 #: docstring says how they were chosen).
@@ -94,7 +94,8 @@ class ReachBatch:
     ``geometry`` fields have leading dimensions (R, S); ``used`` (R, S) the frames
     the filter uses, ``inside`` (R, S) the frames of each reach (not padding),
     ``labels`` (R,), ``remaining`` (R, S) the true time to arrive (s),
-    ``durations`` (R,) each reach's t_arrive.
+    ``durations`` (R,) each reach's t_arrive, ``frame_labels`` (R, S) the per-frame
+    truth (the item the hand heads for; K for "no item", the mixed protocol's).
     """
 
     geometry: gf.Geometry
@@ -103,6 +104,12 @@ class ReachBatch:
     labels: np.ndarray
     remaining: np.ndarray
     durations: np.ndarray
+    frame_labels: np.ndarray
+
+    @property
+    def has_no_item(self) -> bool:
+        """Whether some used frame's truth is "no item" (then the fit judges it)."""
+        return bool(np.any((self.frame_labels == self.num_items) & self.used & self.inside))
 
     @property
     def num_items(self) -> int:
@@ -124,8 +131,13 @@ def reach_batch(template: gf.GoalFilterModel, dataset: ReachDataset, reaches) ->
         np.zeros((num, longest)) for _ in range(3)]
     used = np.zeros((num, longest), dtype=bool)
     remaining = np.zeros((num, longest))
+    truth = dataset.frame_intent()
+    frame_labels = np.zeros((num, longest), dtype=int)
     for i, r in enumerate(reaches):
         t, z = dataset.reach(int(r))
+        intent = truth[dataset.rows(int(r))]
+        frame_labels[i, :len(t)] = np.where(intent == NO_ITEM, k, intent)
+        frame_labels[i, len(t):] = frame_labels[i, len(t) - 1]
         g, u = gf.reach_geometry(template, items, t, z)
         n = len(t)
         for field, value in zip(fields, g, strict=True):
@@ -135,7 +147,7 @@ def reach_batch(template: gf.GoalFilterModel, dataset: ReachDataset, reaches) ->
         remaining[i, :n] = np.maximum(dataset.t_arrive[r] - t, 0.0)
     inside = np.arange(longest)[None, :] < lengths[:, None]
     return ReachBatch(gf.Geometry(*fields), used, inside, dataset.label[reaches].astype(int),
-                      remaining, dataset.t_arrive[reaches].astype(float))
+                      remaining, dataset.t_arrive[reaches].astype(float), frame_labels)
 
 
 def _log_softmax(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -150,9 +162,10 @@ def filter_batch(phi: np.ndarray, used: np.ndarray, weights: np.ndarray, logit: 
                  ) -> tuple[np.ndarray, float, np.ndarray]:
     """Run the recursion over a batch: cues ``phi`` (R, S, K, F), ``used`` (R, S).
 
-    Returns the log-posteriors (R, S, K) and, given ``labels`` (R,) and
-    ``frame_weights`` (R, S), Σ weight · log b_t(label) and its gradient with
-    respect to (w, η) (F + 1,) (else 0 and zeros).
+    Returns the log-posteriors (R, S, K) and, given ``labels`` (R, S; each frame's
+    true hypothesis) and ``frame_weights`` (R, S), Σ weight · log b_t(label) and its
+    gradient with respect to (w, η) (F + 1,) (else 0 and zeros). K counts every
+    hypothesis ("no item" is one more candidate with its own cue vector).
     """
     num, frames, k, f = phi.shape
     eps = 1.0 / (1.0 + math.exp(-logit))
@@ -179,16 +192,35 @@ def filter_batch(phi: np.ndarray, used: np.ndarray, weights: np.ndarray, logit: 
         out[:, s] = log_b
         if labels is not None:
             fw = frame_weights[:, s]
-            total += float(fw @ log_b[rows, labels])
-            grad += fw @ sens[rows, labels]
+            total += float(fw @ log_b[rows, labels[:, s]])
+            grad += fw @ sens[rows, labels[:, s]]
     return out, total, grad
 
 
+def hypothesis_cues(model: gf.GoalFilterModel, g: gf.Geometry, no_item: bool) -> np.ndarray:
+    """The cue vectors the recursion weighs, (..., K, F), or with "no item" (..., K + 1,
+    2F + 2): the items' cues padded with zeros, and "no item"'s [0, ..., 0, ψ_t], so
+    that one weight vector (w, ν) scores every hypothesis (as
+    :func:`~intentsim.systems.prosthesis.goal_filter_core.log_likelihoods` does)."""
+    phi = gf.cues(model, g)
+    if not no_item:
+        return phi
+    null = gf.no_item_features(model, g)
+    items = np.concatenate([phi, np.zeros(phi.shape[:-1] + null.shape[-1:])], axis=-1)
+    none = np.concatenate([np.zeros(phi.shape[:-2] + phi.shape[-1:]), null], axis=-1)
+    return np.concatenate([items, none[..., None, :]], axis=-2)
+
+
 def _standardised_cues(model: gf.GoalFilterModel, batch: ReachBatch):
-    phi = gf.cues(model, batch.geometry)
+    """The hypotheses' cues (:func:`hypothesis_cues`), each item cue, and the best item's
+    value of it among "no item"'s features, divided by its RMS over the used frames
+    (the bias and the speed gate are in [0, 1] already)."""
+    phi = hypothesis_cues(model, batch.geometry, batch.has_no_item)
     mask = batch.used & batch.inside
-    scale = np.sqrt(np.mean(phi[mask] ** 2, axis=(0, 1)))
-    scale = np.where(scale > 0, scale, 1.0)
+    f = len(model.cue_names)
+    rms = np.sqrt(np.mean(phi[mask][:, :batch.num_items, :f] ** 2, axis=(0, 1)))
+    rms = np.where(rms > 0, rms, 1.0)
+    scale = np.concatenate([rms, [1.0, 1.0], rms]) if batch.has_no_item else rms
     return phi / scale, scale
 
 
@@ -200,15 +232,16 @@ def frame_weights(batch: ReachBatch) -> np.ndarray:
 
 def fit_filter(template: gf.GoalFilterModel, batch: ReachBatch, *,
                penalty: float = PENALTY) -> tuple[np.ndarray, float, dict]:
-    """Maximise J over (w, η) for the cues of ``template``; returns w (in the cues'
-    units), ε and a summary (objective at the optimum and at w = 0, iterations)."""
+    """Maximise J over (w, η) for the cues of ``template`` (and ν, "no item"'s weights,
+    when the batch has frames toward no item); returns the weights (in the cues' units;
+    w then ν), ε and a summary (objective at the optimum and at w = 0, iterations)."""
     phi, scale = _standardised_cues(template, batch)
     f = phi.shape[-1]
     weights = frame_weights(batch)
+    labels = batch.frame_labels
 
     def negative(theta):
-        _, total, grad = filter_batch(phi, batch.used, theta[:f], theta[f], batch.labels,
-                                      weights)
+        _, total, grad = filter_batch(phi, batch.used, theta[:f], theta[f], labels, weights)
         w = theta[:f]
         grad = -grad
         grad[:f] += 2.0 * penalty * w
@@ -230,8 +263,9 @@ def fit_filter(template: gf.GoalFilterModel, batch: ReachBatch, *,
 
 
 def decided_items(log_posterior: np.ndarray) -> np.ndarray:
-    """The filter's predicted item per frame (..., K) -> (...): the argmax, −1 on ties
-    (as :func:`~intentsim.systems.prosthesis.baseline_estimators_core.decide`)."""
+    """The filter's predicted hypothesis per frame (..., K) -> (...): the argmax, −1 on
+    ties (as :func:`~intentsim.systems.prosthesis.baseline_estimators_core.decide`;
+    index K is "no item" for a filter that judges it)."""
     top = np.sort(log_posterior, axis=-1)
     best, second = top[..., -1], top[..., -2]
     tie = best - second <= core.TIE_TOLERANCE * np.maximum(1.0, np.abs(best))
@@ -241,8 +275,12 @@ def decided_items(log_posterior: np.ndarray) -> np.ndarray:
 def fit_time_to_arrive(template: gf.GoalFilterModel, batch: ReachBatch,
                        predicted: np.ndarray) -> tuple[np.ndarray, dict]:
     """θ by weighted least squares of log max(remaining, floor) on ψ of the predicted
-    items ``predicted`` (R, S; −1 frames left out)."""
-    mask = batch.used & batch.inside & (predicted >= 0)
+    items ``predicted`` (R, S; −1 and "no item" frames left out, and frames whose hand
+    heads for no item)."""
+    k = batch.num_items
+    mask = (batch.used & batch.inside & (predicted >= 0) & (predicted < k)
+            & (batch.frame_labels < k))
+    predicted = np.minimum(predicted, k - 1)
     features = gf.all_tta_features(batch.geometry, np.maximum(predicted, 0))
     x = features[mask][:, template.tta_index]
     y = np.log(np.maximum(batch.remaining[mask], TTA_FLOOR))
@@ -264,9 +302,11 @@ def fit_goal_filter(template: gf.GoalFilterModel, batch: ReachBatch, *,
     """The whole fit on a prepared batch: w and ε (:func:`fit_filter`), then θ
     (:func:`fit_time_to_arrive`) on the fitted filter's own predictions."""
     weights, eps, summary = fit_filter(template, batch, penalty=penalty)
-    phi = gf.cues(template, batch.geometry)
+    phi = hypothesis_cues(template, batch.geometry, batch.has_no_item)
     logit = math.log(eps / (1.0 - eps))
     log_b, _, _ = filter_batch(phi, batch.used, weights, logit)
+    f = len(template.cue_names)
+    no_item = weights[f:] if batch.has_no_item else None
     theta, tta_summary = fit_time_to_arrive(template, batch, decided_items(log_b))
     training = dict(template.training)
     training.update({"penalty": penalty, "objective": summary["objective"],
@@ -274,8 +314,9 @@ def fit_goal_filter(template: gf.GoalFilterModel, batch: ReachBatch, *,
                      "objective_at_zero": summary["objective_at_zero"],
                      "iterations": summary["iterations"], "converged": summary["converged"],
                      "tta_log_rmse": tta_summary["log_rmse"]})
-    return dataclasses.replace(template, weights=weights, switch_probability=eps,
-                               tta_coefficients=theta, training=training)
+    return dataclasses.replace(template, weights=weights[:f], switch_probability=eps,
+                               tta_coefficients=theta, training=training,
+                               no_item_weights=no_item)
 
 
 def default_template(cue_names=DEFAULT_CUES, tta_feature_names=DEFAULT_TTA_FEATURES,

@@ -236,13 +236,45 @@ def aggregate(scores: list[dict]) -> dict:
             "never_closed": n - len(errors)}
 
 
-def score_runs(runs: list[dict], dataset: ReachDataset, *, subjects=None, grips=None) -> dict:
-    """:func:`aggregate` of the runs of reaches of ``subjects`` (None: all); ``grips``
-    replaces each run's (grip, aperture) logs, by reach (a :func:`replay`)."""
-    scores = []
+def false_close(closing_item: np.ndarray, intent: np.ndarray) -> bool:
+    """Whether the hand began to close on an item the user did not want: at any frame of
+    a movement toward no item, or on the item a change of mind gave up (the first
+    target; the truth ``intent`` per frame, −2 for no item)."""
+    closing = np.asarray(closing_item, dtype=float).ravel()
+    if intent[-1] < 0:
+        return bool(np.any(closing >= 0))
+    given_up = set(np.unique(intent[intent != intent[-1]]).tolist()) - {-2}
+    return bool(any(np.any(closing == item) for item in given_up))
+
+
+def false_closes(runs: list[dict], dataset: ReachDataset, subjects=None) -> dict:
+    """False closes (:func:`false_close`) over the movements of a mixed data set that are
+    not clean reaches: how many, their share of those movements, and per minute of
+    them."""
+    clean = set(dataset.clean_reaches().tolist())
+    intent = dataset.frame_intent()
+    hits, minutes, n = 0, 0.0, 0
     for run in runs:
         r = run["reach"]
-        if subjects is not None and int(dataset.subject[r]) not in subjects:
+        if r in clean or (subjects is not None and int(dataset.subject[r]) not in subjects):
+            continue
+        rows = dataset.rows(r)
+        n += 1
+        hits += false_close(run["closing_item"], intent[rows])
+        minutes += float(np.ptp(dataset.t[rows])) / 60.0
+    return {"movements": n, "false_closes": hits, "rate": hits / n if n else None,
+            "per_minute": hits / minutes if minutes > 0 else None}
+
+
+def score_runs(runs: list[dict], dataset: ReachDataset, *, subjects=None, grips=None) -> dict:
+    """:func:`aggregate` of the runs of reaches of ``subjects`` (None: all; the clean
+    reaches of a mixed data set); ``grips`` replaces each run's (grip, aperture) logs, by
+    reach (a :func:`replay`)."""
+    scores = []
+    clean = set(dataset.clean_reaches().tolist())
+    for run in runs:
+        r = run["reach"]
+        if r not in clean or (subjects is not None and int(dataset.subject[r]) not in subjects):
             continue
         grip, aperture = grips[r] if grips is not None else (run["grip"], run["aperture"])
         scores.append(reach_scores(run["times"], grip, aperture, float(dataset.t_arrive[r]),
@@ -429,6 +461,8 @@ def evaluate(dataset: ReachDataset, scenario: ps.ProsthesisScenario, methods=MET
         "post_arrival_s": POST_ARRIVAL_S, "success_window_s": SUCCESS_WINDOW_S,
         "closed_tolerance_m": controller_core.CLOSED_TOLERANCE,
         "hmm_cv": {"cv": evaluation.CV_DEFAULT, "folds": folds} if "hmm" in runs else None,
+        "false_closes": ({name: false_closes(runs[name], dataset) for name in runs}
+                         if dataset.intent is not None else None),
         "engine": engine_name, "wall_time_s": time.perf_counter() - start,
     }
     return result, runs
@@ -458,6 +492,13 @@ def format_table(result: dict) -> str:
             f"{_fmt(result['closing_time_error_s'][name], '+13.3f')}"
             f"{_fmt(None if ap is None else 1000 * ap, '13.1f')}"
             f"{result['never_closed'][name]:>14d}")
+    if result.get("false_closes"):
+        lines.append("movements that are not one clean reach: false closes (the hand closing "
+                     "during a movement toward no item, or on the item a change of mind gave up)")
+        for name, f in result["false_closes"].items():
+            lines.append(f"{name:<10}{f['false_closes']:>5d} of {f['movements']} "
+                         f"({_fmt(f['rate'], '.3f')}), "
+                         f"{_fmt(f['per_minute'], '.2f')} per minute")
     if result["pf_over_oracle"] is not None:
         lines.append(f"PF success / oracle success: {result['pf_over_oracle']:.3f} "
                      "(target >= 0.9)")

@@ -36,6 +36,10 @@ class GoalFilter(BaselineEstimator):
     - ``time_to_arrive`` (1): the fitted regression to the predicted item
       (seconds, in [0, ``model.max_time_to_arrive``]); −1 while undecided.
 
+    A model fitted on movements toward no item (the mixed protocol) judges "no item"
+    (``model.judges_no_item``): ``item_probabilities`` then has K + 1 entries, "no
+    item" last, and ``predicted_item`` is −2 (``time_to_arrive`` −1) while it leads.
+
     ``measurement_valid`` ≤ 0.5 (unconnected: valid) or a NaN coordinate means no
     measurement this frame: the state and the outputs stay as they are (the
     next valid frame spans the gap). The first valid frame is always undecided:
@@ -64,7 +68,7 @@ class GoalFilter(BaselineEstimator):
         self._model = model
         self._shapes = _shapes(model, len(items))
         super().__init__(scene, self._pack(gf.initial_state(model, len(items))), period=period,
-                         offset=offset)
+                         offset=offset, no_item=model.judges_no_item)
 
     @property
     def warmup_frames(self) -> int:

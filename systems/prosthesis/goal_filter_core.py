@@ -75,6 +75,21 @@ underflows to log 0. ε is kept in [10⁻⁶, 1/2] (staying is then at least as
 likely as switching to any one other item, for every K ≥ 2); ε is the total
 switching probability per frame, so it means the same on three items or six.
 
+**"No item"** (issue 25; a model whose ``no_item_weights`` ν is set: fitted on
+movements toward no item, see the fit module). One more hypothesis ∅, the hand
+heading for none of the items, with a log-likelihood of candidate-free features
+
+    log L_t(∅) = ν · ψ_t − log Σ (the same normaliser),  ψ_t = [1, γ_t, max_k φ_t(k)]
+
+(a bias, the speed gate and, cue by cue, the best any item scores: invariant to the
+items' order and number), so ∅ wins a frame when no item's evidence w · φ_t(k)
+stands out from what the best of them shows on each cue (a hand at rest, or moving
+but toward nothing). The recursion above runs over the K + 1
+hypotheses (K replaced by K + 1, b_0 uniform over them); the outputs are K + 1
+probabilities, "no item" last, and the decision −2
+(:data:`~intentsim.systems.prosthesis.baseline_estimators_core.NO_ITEM`) while ∅
+leads. ν (2 + F numbers) is shared by every scene, so the model stays layout-free.
+
 **Decision and time to arrive.** ``predicted_item`` is argmax_k b_t(k), −1 on
 ties (:func:`~intentsim.systems.prosthesis.baseline_estimators_core.decide`,
 so the first valid frame, where every cue is 0 and b is uniform, is
@@ -146,6 +161,9 @@ TTA_FEATURES = ("bias", "log_distance", "log_speed", "progress", "progress_squar
 TTA_MIN_DISTANCE = 0.01
 TTA_MIN_SPEED = 0.01
 TTA_ELAPSED_OFFSET = 1.0 / 30.0
+#: The first features of the "no item" hypothesis's log-likelihood, before the best
+#: item's cues (see the module docstring).
+NO_ITEM_FEATURES = ("bias", "speed_gate")
 #: ε is kept in [MIN_SWITCH, MAX_SWITCH] (see the module docstring).
 MIN_SWITCH = 1e-6
 MAX_SWITCH = 0.5
@@ -177,6 +195,9 @@ class GoalFilterModel:
     speed_scale: float = 0.1
     max_time_to_arrive: float = 10.0
     training: dict = dataclasses.field(default_factory=dict)
+    #: ν (2 + F,): the "no item" hypothesis's log-likelihood ν · [1, γ_t, max_k φ_t(k)];
+    #: None: no such hypothesis (a model fitted on reaches that all go to an item).
+    no_item_weights: np.ndarray | None = None
 
     def __post_init__(self):
         def fail(message):
@@ -212,6 +233,15 @@ class GoalFilterModel:
             json.dumps(self.training)
         except TypeError as e:
             fail(f"training must be JSON-serialisable ({e})")
+        if self.no_item_weights is not None:
+            null = np.array(self.no_item_weights, dtype=float).reshape(-1)
+            size = len(NO_ITEM_FEATURES) + len(cue_names)
+            if null.shape != (size,) or not np.all(np.isfinite(null)):
+                fail(f"no_item_weights must be {size} finite numbers ({list(NO_ITEM_FEATURES)} "
+                     f"and the best item's {len(cue_names)} cues), got "
+                     f"{np.shape(self.no_item_weights)}")
+            null.flags.writeable = False
+            object.__setattr__(self, "no_item_weights", null)
         weights.flags.writeable = False
         tta.flags.writeable = False
         object.__setattr__(self, "weights", weights)
@@ -231,6 +261,11 @@ class GoalFilterModel:
     def tta_index(self) -> np.ndarray:
         """Positions of ``tta_feature_names`` in :data:`TTA_FEATURES`."""
         return np.array([TTA_FEATURES.index(n) for n in self.tta_feature_names], dtype=int)
+
+    @property
+    def judges_no_item(self) -> bool:
+        """Whether the model has the "no item" hypothesis (K + 1 outputs)."""
+        return self.no_item_weights is not None
 
     def save(self, path: str | Path) -> Path:
         """Write the model to ``path`` (exactly that name; atomically replaced)."""
@@ -273,11 +308,13 @@ def check_goal_items(items) -> np.ndarray:
 
 
 def initial_state(model: GoalFilterModel, num_items: int) -> GoalFilterState:
-    """Before the reach's first valid frame: uniform b_0, no path."""
+    """Before the reach's first valid frame: uniform b_0 (over the K items, and "no
+    item" for a model that judges it), no path."""
     if num_items < 2:
         raise ValueError(f"the goal filter needs K >= 2 items, got {num_items}")
     nan3 = np.full(3, np.nan)
-    return GoalFilterState(np.full(num_items, -math.log(num_items)), nan3, math.nan,
+    hypotheses = num_items + int(model.judges_no_item)
+    return GoalFilterState(np.full(hypotheses, -math.log(hypotheses)), nan3, math.nan,
                            nan3.copy(), nan3.copy(), 0.0,
                            np.full((model.velocity_frames + 1, 4), np.nan), 0,
                            np.zeros((num_items, 5)))
@@ -416,6 +453,24 @@ def cues(model: GoalFilterModel, g: Geometry) -> np.ndarray:
     return all_cues(model, g)[..., model.cue_index]
 
 
+def no_item_features(model: GoalFilterModel, g: Geometry) -> np.ndarray:
+    """The "no item" hypothesis's features ψ_t = [1, γ_t, max_k φ_t(k)] (..., 2 + F): a
+    bias, the speed gate and, cue by cue, the best any item scores."""
+    gate = g.speed / (g.speed + model.speed_scale)
+    best = np.max(cues(model, g), axis=-2)
+    return np.concatenate([np.stack([np.ones_like(gate), gate], axis=-1), best], axis=-1)
+
+
+def log_likelihoods(model: GoalFilterModel, g: Geometry) -> np.ndarray:
+    """The unnormalised log L_t (..., K): w · φ_t(k), and ν · [1, γ_t] last (..., K + 1)
+    for a model that judges "no item"."""
+    scores = cues(model, g) @ model.weights
+    if not model.judges_no_item:
+        return scores
+    return np.concatenate([scores, (no_item_features(model, g) @ model.no_item_weights)[
+        ..., None]], axis=-1)
+
+
 def transition_coefficients(switch_probability: float, num_items: int) -> tuple[float, float]:
     """(a, c) of the predicted posterior b̄ = a b + c (see the module docstring)."""
     c = switch_probability / (num_items - 1)
@@ -460,12 +515,13 @@ def estimate(model: GoalFilterModel, items: np.ndarray, state: GoalFilterState,
              g: Geometry | None = None) -> core.Estimate:
     """The estimator contract's outputs for ``state`` (a pure function of it); ``g`` its
     :func:`geometry` if the caller has it already."""
-    k = len(items)
     if state.count == 0:
-        return core.Estimate(core.uniform(k), -1, -1.0)
+        return core.Estimate(core.uniform(len(state.log_posterior)), -1, -1.0)
     probabilities = np.exp(state.log_posterior)
     probabilities = probabilities / probabilities.sum()
     predicted = core.decide(state.log_posterior)
+    if predicted == len(items):  # the "no item" hypothesis leads
+        return core.Estimate(probabilities, core.NO_ITEM, -1.0)
     tta = -1.0
     if predicted >= 0:
         features = all_tta_features(geometry(model, items, state) if g is None else g,
@@ -485,7 +541,7 @@ def step(model: GoalFilterModel, items: np.ndarray, state: GoalFilterState, t: f
         return state, estimate(model, items, state)
     state = advance_path(model, items, state, z, t)
     g = geometry(model, items, state)  # the cues' and the time to arrive's, once a frame
-    log_b = update_posterior(state.log_posterior, cues(model, g) @ model.weights,
+    log_b = update_posterior(state.log_posterior, log_likelihoods(model, g),
                              model.switch_probability)
     state = state._replace(log_posterior=log_b)
     return state, estimate(model, items, state, g)
@@ -501,7 +557,7 @@ def run_reach(model: GoalFilterModel, items, t, z) -> tuple[np.ndarray, np.ndarr
     if t.ndim != 1 or z.shape != (t.size, 3):
         raise ValueError(f"run_reach needs t (S,) and z (S, 3), got {t.shape}, {z.shape}")
     state = initial_state(model, len(items))
-    probabilities = np.empty((t.size, len(items)))
+    probabilities = np.empty((t.size, len(state.log_posterior)))
     predicted = np.empty(t.size, dtype=int)
     tta = np.empty(t.size)
     for i in range(t.size):
@@ -552,6 +608,8 @@ def save_goal_filter(model: GoalFilterModel, path: str | Path) -> Path:
     arrays = {"metadata": np.array(json.dumps(_metadata(model), sort_keys=True)),
               "weights": np.asarray(model.weights), "tta_coefficients":
               np.asarray(model.tta_coefficients)}
+    if model.judges_no_item:
+        arrays["no_item_weights"] = np.asarray(model.no_item_weights)
     return write_npz(path, arrays)
 
 
@@ -580,7 +638,8 @@ def load_goal_filter(path: str | Path) -> GoalFilterModel:
         fail(f"goal filter format version {meta.get('format_version')!r} is not supported "
              f"(this intentsim reads version {MODEL_FORMAT_VERSION}); retrain the model")
     numbers = {}
-    for name in ("weights", "tta_coefficients"):
+    optional = ("no_item_weights",) if "no_item_weights" in arrays else ()
+    for name in ("weights", "tta_coefficients", *optional):
         value = arrays.get(name)
         if value is None or value.dtype.kind not in "fiu" or value.ndim != 1:
             fail(f"needs a 1-D numeric array {name!r} (truncated or not a goal filter)")
@@ -599,6 +658,7 @@ def load_goal_filter(path: str | Path) -> GoalFilterModel:
                                reference_distance=meta["reference_distance"],
                                speed_scale=meta["speed_scale"],
                                max_time_to_arrive=meta["max_time_to_arrive"],
-                               training=meta.get("training") or {})
+                               training=meta.get("training") or {},
+                               no_item_weights=numbers.get("no_item_weights"))
     except (GoalFilterError, TypeError) as e:
         fail(str(e).removeprefix("goal filter model: "))
