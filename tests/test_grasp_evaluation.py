@@ -176,3 +176,13 @@ def test_false_closes_are_counted_on_the_movements_that_are_not_clean_reaches():
     assert table["movements"] == len(others) and table["false_closes"] == len(expected)
     minutes = sum(np.ptp(data.reach(r)[0]) for r in others) / 60
     assert table["per_minute"] == pytest.approx(len(expected) / minutes)
+
+
+def test_evaluate_grasp_on_mixed_data_reports_false_closes(capsys):
+    data = generate_prosthesis_dataset(world="surround", num_subjects=1, reaches_per_subject=8,
+                                       protocol="mixed", seed=0)
+    result, _ = grasp.evaluate(data, ps.ProsthesisScenario(), ["heading", "oracle"],
+                               world="surround")
+    assert set(result["false_closes"]) == {"heading", "oracle"}
+    assert result["false_closes"]["heading"]["movements"] == 4
+    assert "false closes" in grasp.format_table(result)

@@ -8,10 +8,14 @@ scenario settings and input signal from
 METHODS table), and for the **oracle** (``estimator: !Oracle {}``: the true item
 and the true time to arrive; its controller always has ``timing: estimate``,
 :func:`oracle_controller`, so that it stays the upper bound whatever timing the
-others use). The HMM bank is scored on held-out folds exactly as
-in ``evaluate prosthesis`` (5-fold CV stratified by item, each fold's bank trained
-on the other folds). The paper's particle filter needs a plane Γ: on a plane-free
-world (surround) it is reported as not applicable.
+others use). The trained methods (the HMM bank, the goal filter) are scored on
+held-out folds exactly as in ``evaluate prosthesis`` (5-fold CV stratified by item,
+each fold's model trained on the other folds). On a mixed data set (issue 25) the
+success metrics are the clean reaches'; the other movements are scored for *false
+closes* (:func:`false_close`: the hand closing during a movement toward no item, or
+on the item a change of mind gave up), per movement and per minute. The paper's
+particle filter needs a plane Γ: on a plane-free world (surround) it is reported as
+not applicable.
 
 Each run goes on :data:`POST_ARRIVAL_S` seconds past the reach's last sample (its
 arrival; the replay then holds the last measurement), so that a late closure is
@@ -124,7 +128,7 @@ from intentsim.systems.prosthesis.scene import GRASPS
 
 ORACLE = "oracle"
 #: The estimators compared, in table order (the oracle last: the reference).
-METHODS = ("pf", "pf3d", "hmm", "heading", "nearest", ORACLE)
+METHODS = ("pf", "pf3d", "hmm", "goal-filter", "heading", "nearest", ORACLE)
 #: Seconds each run goes on past the reach's last sample.
 POST_ARRIVAL_S = 0.5
 #: A closure within this of arrival (s) is on time.
@@ -417,14 +421,15 @@ def evaluate(dataset: ReachDataset, scenario: ps.ProsthesisScenario, methods=MET
                                dataset.t.size)
     start = time.perf_counter()
     runs = {}
-    # The HMM's folds are checked before any method runs, not after the others' minutes.
-    hmm_request = (evaluation.EvaluationRequest("hmm", dataset, scenarios["hmm"], folds=folds,
-                                                seed=seed, baselines=())
-                   if "hmm" in scenarios else None)
+    # The trained methods' folds are checked before any method runs, not after the others'
+    # minutes (a request checks them when made).
+    requests = {name: evaluation.EvaluationRequest(name, dataset, scenarios[name], folds=folds,
+                                                   seed=seed, baselines=())
+                for name in scenarios if name in evaluation.TRAINERS}
     with compute.engine(cluster=engine) as engine:
         for name, method in scenarios.items():
-            if name == "hmm":
-                runs[name], _ = evaluation.trained_runs(hmm_request, method, engine,
+            if name in requests:
+                runs[name], _ = evaluation.trained_runs(requests[name], method, engine,
                                                         post_time=POST_ARRIVAL_S)
             else:
                 runs[name] = evaluation.run_reaches(method, dataset, range(dataset.num_reaches),
@@ -461,6 +466,7 @@ def evaluate(dataset: ReachDataset, scenario: ps.ProsthesisScenario, methods=MET
         "post_arrival_s": POST_ARRIVAL_S, "success_window_s": SUCCESS_WINDOW_S,
         "closed_tolerance_m": controller_core.CLOSED_TOLERANCE,
         "hmm_cv": {"cv": evaluation.CV_DEFAULT, "folds": folds} if "hmm" in runs else None,
+        "trained_cv": {name: {"cv": evaluation.CV_DEFAULT, "folds": folds} for name in requests},
         "false_closes": ({name: false_closes(runs[name], dataset) for name in runs}
                          if dataset.intent is not None else None),
         "engine": engine_name, "wall_time_s": time.perf_counter() - start,
@@ -497,8 +503,8 @@ def format_table(result: dict) -> str:
                      "during a movement toward no item, or on the item a change of mind gave up)")
         for name, f in result["false_closes"].items():
             lines.append(f"{name:<10}{f['false_closes']:>5d} of {f['movements']} "
-                         f"({_fmt(f['rate'], '.3f')}), "
-                         f"{_fmt(f['per_minute'], '.2f')} per minute")
+                         f"({_fmt(f['rate'], '5.3f')}), "
+                         f"{_fmt(f['per_minute'], '5.2f')} per minute")
     if result["pf_over_oracle"] is not None:
         lines.append(f"PF success / oracle success: {result['pf_over_oracle']:.3f} "
                      "(target >= 0.9)")
