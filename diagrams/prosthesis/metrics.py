@@ -35,6 +35,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from intentsim.systems.prosthesis.scene import NO_ITEM
+
 BASES = {"100": 1.0, "75": 0.75, "50": 0.5}
 #: Fractions of a reach observed at which the early-prediction curve is read (JSON keys).
 OBSERVED = tuple(f"{k / 10:.1f}" for k in range(1, 11))
@@ -157,8 +159,6 @@ def aggregate_early(scores: list[dict]) -> dict:
                                   if fractions.size else None)}}
 
 
-#: Per-frame truth of a movement toward no item (and the estimate "no item").
-NO_ITEM = -2
 
 
 def mixed_scores(predicted: np.ndarray, intent: np.ndarray, times: np.ndarray,

@@ -35,6 +35,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from intentsim.systems.prosthesis.scene import NO_ITEM
+
 #: Best two scores closer than this (relative to max(1, |best|)) are a tie: no decision.
 TIE_TOLERANCE = 1e-9
 #: Below this speed (m/s) the hand is at rest and the time to arrive is not estimated.
@@ -50,10 +52,6 @@ HEADING_TEMPERATURE = 0.1
 GOAL_INFERENCE_BETA = 200.0
 #: Vectors shorter than this (m) have no direction (their cosine is taken as 0).
 _MIN_LENGTH = 1e-12
-
-
-#: ``predicted_item`` of an estimator that judges the hand is heading for no item.
-NO_ITEM = -2
 
 
 class Estimate(NamedTuple):

@@ -40,13 +40,11 @@ from pathlib import Path
 import numpy as np
 
 from intentsim.systems.prosthesis.recording_checks import check_recording
-from intentsim.systems.prosthesis.scene import Scene, SceneError, scene_from_yaml
+from intentsim.systems.prosthesis.scene import NO_ITEM, Scene, SceneError, scene_from_yaml
 from intentsim.systems.shared.npz_files import NpzFileError, read_npz
 from intentsim.systems.shared.output_files import write_npz
 
 REQUIRED = ("t", "z", "offsets", "label", "subject", "t_arrive", "scene")
-#: The label and per-frame intent of a movement toward no item.
-NO_ITEM = -2
 
 
 class DatasetError(ValueError):

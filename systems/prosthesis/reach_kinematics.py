@@ -80,7 +80,7 @@ import dataclasses
 import numpy as np
 from scipy import special
 
-from intentsim.systems.prosthesis.scene import Scene
+from intentsim.systems.prosthesis.scene import NO_ITEM, Scene
 
 # Layout of a plan vector.
 PLAN_P0 = slice(0, 3)  # rest position (scene frame, m)
@@ -98,8 +98,6 @@ PLAN_SWITCH_DURATION = 19  # duration T' of the added movement (s)
 PLAN_SWITCH_ITEM = 20  # the new target's item index
 PLAN_SIZE = 21
 
-#: The intended "item" of a movement toward no item (a non-reach movement, rest).
-NO_ITEM = -2
 #: Kinds of movement of the mixed protocol, in a plan's terms.
 NON_REACH_KINDS = ("toward_body", "side", "lift", "rest")
 #: Range of the switch time as a fraction of the initial reach (issue 25: 20-60 %).

@@ -67,6 +67,9 @@ class SceneError(ValueError):
     """A scene description that cannot be used (malformed or degenerate)."""
 
 
+#: The item index of "no item": the intent of a movement toward none of the scene's items,
+#: and the ``predicted_item`` of an estimator that judges so (issue 25).
+NO_ITEM = -2
 #: Largest coordinate (m) of a scene's points and vectors.
 MAX_COORDINATE = 100.0
 #: Items closer than this (metres) are "on top of each other".
