@@ -8,14 +8,17 @@ import dataclasses
 import numpy as np
 import pytest
 
+from intentsim.diagrams.commands import cli
 from intentsim.diagrams.prosthesis import evaluation as ev
 from intentsim.diagrams.prosthesis import metrics
+from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.dataset import (
     MIXED_BLOCK,
     generate_prosthesis_dataset,
     mixed_schedule,
     protocol_labels,
 )
+from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
 from intentsim.diagrams.prosthesis.scenario import resolve_scene
 from intentsim.systems.prosthesis import reach_kinematics as rk
 from intentsim.systems.prosthesis.reach_dataset import NO_ITEM, load_reach_dataset
@@ -181,3 +184,24 @@ def test_evaluate_on_mixed_data_scores_every_method_and_trains_on_its_folds(monk
     # the bases are the clean reaches': as many as there are
     assert result["reaches_counted"]["100"] == len(clean)
     assert "false intent" in ev.format_table(result)
+
+
+def test_a_replayed_change_of_mind_shows_in_the_diagram_and_the_printout(tmp_path, capsys):
+    """Replaying a mixed data set's change of mind: the diagram's intended item follows the
+    per-frame truth (what the Meshcat visualiser draws), and simulate says when it turned."""
+    data = generate_prosthesis_dataset(world="surround", num_subjects=1, reaches_per_subject=8,
+                                       protocol="mixed", seed=0)
+    data.save(tmp_path / "m.npz")
+    r = int(np.flatnonzero(np.isfinite(data.switch_time))[0])
+    (tmp_path / "s.yaml").write_text(f"source: !Replay {{dataset: m.npz, reach: {r}}}\n"
+                                     "estimator: !Heading {}\n")
+    built = build_prosthesis_diagram(ps.load_prosthesis_scenario(tmp_path / "s.yaml"),
+                                     scenario_dir=tmp_path)
+    run = simulate_prosthesis(built)
+    intent = data.intent[data.rows(r)]
+    logged = run["intended_item"].ravel().astype(int)
+    assert set(logged.tolist()) == set(intent.tolist()) and logged[-1] == data.label[r]
+    assert cli.main(["simulate", "prosthesis", "--scenario", str(tmp_path / "s.yaml")]) == 0
+    names = data.scene.item_names
+    assert f"intended item: {names[data.label[r]]} (change of mind: {names[intent[0]]} -> " \
+        f"{names[data.label[r]]} at" in capsys.readouterr().out

@@ -30,3 +30,16 @@ def test_replay_holds_through_nan_frames():
 def test_bad_recordings(t, z):
     with pytest.raises(ValueError):
         TrajectoryReplay(t, z, intended_item=0, t_arrive=1.0)
+
+
+def test_per_sample_truth_is_read_at_the_newest_sample():
+    """A change of mind: the intended item turns from 1 to 3 at the third sample."""
+    t = np.arange(4) / 30
+    replay = TrajectoryReplay(t, np.zeros((4, 3)), intended_item=[1, 1, 3, 3], t_arrive=t[-1])
+    context = replay.CreateDefaultContext()
+    port = replay.GetOutputPort("intended_item")
+    for time, item in ((0.0, 1), (1.5 / 30, 1), (2 / 30, 3), (1.0, 3)):
+        context.SetTime(time)
+        assert port.Eval(context)[0] == item
+    with pytest.raises(ValueError, match="one per sample"):
+        TrajectoryReplay(t, np.zeros((4, 3)), intended_item=[1, 3], t_arrive=1.0)

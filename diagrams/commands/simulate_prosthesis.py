@@ -11,7 +11,7 @@ from intentsim.diagrams.commands import meshcat_options
 from intentsim.diagrams.prosthesis import scenario as ps
 from intentsim.diagrams.prosthesis.diagram import build_prosthesis_diagram, simulate_prosthesis
 from intentsim.diagrams.shared import budget
-from intentsim.systems.prosthesis.scene import GRASPS
+from intentsim.systems.prosthesis.scene import GRASPS, NO_ITEM
 
 #: Simulated seconds taken for ``duration: 0`` (until the reach ends) in the estimate:
 #: longer than any reach of the simulated worlds (at most ~4 s, then back at rest).
@@ -46,20 +46,28 @@ def format_run(run, scene, every: int = 5) -> str:
             item = int(run["predicted_item"][k])
             p = run["item_probabilities"][k]
             tta = run["time_to_arrive"][k]
-            label = names[item] if item >= 0 else "none"
+            label = names[item] if item >= 0 else ("no item" if item == NO_ITEM else "none")
             tta_text = f"{tta:7.2f}" if tta >= 0 else f"{'-':>7}"  # -1: not estimated
             line += f" | {label:>9} {p[item] if item >= 0 else p.max():5.2f} {tta_text}"
         lines.append(line)
-    truth = names[int(run["intended_item"][0])]
-    lines.append(f"intended item: {truth}; reach duration {run.times[-1]:.2f} s, "
+    intents = [int(k) for k in run["intended_item"].ravel()]
+    truth = names[intents[-1]] if intents[-1] >= 0 else "none"
+    changes = [f"{names[a] if a >= 0 else 'none'} -> {names[b] if b >= 0 else 'none'} at "
+               f"{run.times[k]:.2f} s"
+               for k, (a, b) in enumerate(zip(intents[:-1], intents[1:], strict=True), 1)
+               if a != b]
+    lines.append(f"intended item: {truth}"
+                 + (f" (change of mind: {', '.join(changes)})" if changes else "")
+                 + f"; reach duration {run.times[-1]:.2f} s, "
                  f"{len(run.times)} frames, "
                  f"{int(np.sum(run['measurement_valid'] < 0.5))} dropped")
     if has_estimate:
         final = int(run["predicted_item"][-1])
-        lines.append(f"final prediction: {names[final] if final >= 0 else 'none'} "
-                     f"({'correct' if final >= 0 and names[final] == truth else 'wrong'})")
-    if "grip" in run.signals:  # the grasp loop: the hand at the last frame (the arrival)
-        item = int(run["intended_item"][0])
+        said = names[final] if final >= 0 else ("no item" if final == NO_ITEM else "none")
+        right = names[final] == truth if final >= 0 else (final == NO_ITEM and truth == "none")
+        lines.append(f"final prediction: {said} ({'correct' if right else 'wrong'})")
+    if "grip" in run.signals and intents[-1] >= 0:  # the hand at the last frame (arrival)
+        item = intents[-1]
         grip = int(run["grip"][-1])
         lines.append(f"hand at the end: grip {GRASPS[grip] if grip >= 0 else 'none'} "
                      f"(the {truth} takes {scene.item_grasps[item]}), aperture "

@@ -252,8 +252,10 @@ def build_prosthesis_diagram(scenario: ps.ProsthesisScenario, *, scene: Scene | 
     tracker = None
     if isinstance(scenario.source, ps.Replay):
         times, positions, label, t_arrive, true_positions = replay_data
-        if not (0 <= label < scene.num_items or label == NO_ITEM):
-            raise ValueError(f"replayed label {label} out of range for {scene.num_items} items")
+        labels = np.atleast_1d(label)
+        bad = labels[((labels < 0) | (labels >= scene.num_items)) & (labels != NO_ITEM)]
+        if bad.size:
+            raise ValueError(f"replayed label {bad[0]} out of range for {scene.num_items} items")
         source = builder.AddNamedSystem("replay", TrajectoryReplay(
             times, positions, intended_item=label, t_arrive=t_arrive,
             true_positions=true_positions, period=period))

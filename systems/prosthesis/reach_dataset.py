@@ -96,10 +96,13 @@ class ReachDataset:
         return self.t[rows], self.z[rows]
 
     def replay_data(self, r: int):
-        """What :class:`~intentsim.systems.prosthesis.trajectory_replay.TrajectoryReplay` needs."""
+        """What :class:`~intentsim.systems.prosthesis.trajectory_replay.TrajectoryReplay` needs:
+        (times, measurements, intended item, t_arrive, true positions); the intended item is
+        the label, or the per-frame ``intent`` (S,) of a mixed data set."""
         rows = self.rows(r)
         true = None if self.true_position is None else self.true_position[rows]
-        return self.t[rows], self.z[rows], int(self.label[r]), float(self.t_arrive[r]), true
+        item = int(self.label[r]) if self.intent is None else self.intent[rows].copy()
+        return self.t[rows], self.z[rows], item, float(self.t_arrive[r]), true
 
     def reach_fingerprints(self) -> list[str]:
         """One short hash per reach (its times, measurements and label; 16 hex digits):

@@ -15,7 +15,9 @@ class TrajectoryReplay(LeafSystem):
     ``measurement_valid = 0`` and holds the last valid position, exactly as
     :class:`~intentsim.systems.prosthesis.depth_hand_tracker.DepthHandTracker` does, so
     recorded data runs through the same diagrams. Ground truth comes from the
-    recording's label and arrival time.
+    recording's label and arrival time: ``intended_item`` is one item index (−2: no
+    item) or, for a recording with per-frame truth (a change of mind), one per sample,
+    read at the newest sample as the measurement is.
 
     .. pydrake_system::
 
@@ -50,7 +52,11 @@ class TrajectoryReplay(LeafSystem):
         if true_positions.shape != positions.shape:
             raise ValueError("true_positions must have the shape of positions")
         self._times, self._positions, self._true = times, positions, true_positions
-        self._item, self._t_arrive = float(intended_item), float(t_arrive)
+        items = np.asarray(intended_item, dtype=float)
+        if items.shape not in ((), times.shape) or not np.all(np.isfinite(items)):
+            raise ValueError(f"intended_item must be one finite index or one per sample "
+                             f"({times.size}), got shape {items.shape}")
+        self._items, self._t_arrive = np.broadcast_to(items, times.shape).copy(), float(t_arrive)
         first = positions[np.isfinite(positions).all(axis=1)]
         start = first[0] if len(first) else np.zeros(3)
         # State: last valid position (3), valid flag (1), index of the last sample used (1).
@@ -63,7 +69,7 @@ class TrajectoryReplay(LeafSystem):
         self.DeclareVectorOutputPort("true_position", 3, self._calc_true,
                                      prerequisites_of_calc={self.time_ticket()})
         self.DeclareVectorOutputPort("intended_item", 1, self._calc_item,
-                                     prerequisites_of_calc={self.nothing_ticket()})
+                                     prerequisites_of_calc={self.time_ticket()})
         self.DeclareVectorOutputPort("time_to_arrive", 1, self._calc_time_to_arrive,
                                      prerequisites_of_calc={self.time_ticket()})
 
@@ -91,7 +97,7 @@ class TrajectoryReplay(LeafSystem):
         output.SetFromVector(self._true[k])
 
     def _calc_item(self, context, output):
-        output.SetAtIndex(0, self._item)
+        output.SetAtIndex(0, self._items[max(self._newest(context.get_time()), 0)])
 
     def _calc_time_to_arrive(self, context, output):
         output.SetAtIndex(0, max(self._t_arrive - context.get_time(), 0.0))
