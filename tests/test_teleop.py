@@ -51,11 +51,12 @@ def test_end_to_end(short_run):
     np.testing.assert_array_equal(run.symbols, [s for _, s in expected])
     predicted = run["predicted_phase"]
     assert set(np.unique(predicted)) <= {-1.0, 0.0, 1.0}
-    # Undecided until the shortest window (2 symbols) has arrived, decided from then on
-    # (the decision is logged two ticks after the symbol). How often it is right is the
-    # evaluation's business (tests/test_teleop_evaluation.py, 3 minutes).
-    assert min(run.scenario.classifier.windows) == 2
-    first = run.symbol_times[1] + 0.002
+    # Undecided until the shortest window (the paper's 8 symbols) has arrived, decided from
+    # then on (the decision is logged two ticks after the symbol). How often it is right is
+    # the evaluation's business (tests/test_teleop_evaluation.py, 3 minutes).
+    shortest = min(run.scenario.classifier.windows)
+    assert shortest == 8
+    first = run.symbol_times[shortest - 1] + 0.002
     decided = predicted >= 0
     np.testing.assert_array_equal(decided, run.times >= first - 1e-9)
     assert np.any(predicted[decided] == run["true_phase"][decided])

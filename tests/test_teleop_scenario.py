@@ -6,6 +6,7 @@ from intentsim.diagrams.shared.scenario_io import ScenarioError
 from intentsim.diagrams.teleop import scenario as ts
 from intentsim.models import model_path
 from intentsim.systems.teleop import symbolize as sym
+from intentsim.systems.teleop.phase_hmm_bank import DEFAULT_WINDOWS
 
 
 def test_shipped_file_is_the_defaults():
@@ -15,6 +16,14 @@ def test_shipped_file_is_the_defaults():
     assert scenario.interface.friction.breakaway_force == pytest.approx(14.715)
     assert scenario.symbolizer.thresholds == [list(r) for r in sym.TABLE_I_THRESHOLDS]
     assert ts.load_teleop_scenario() == ts.TeleopScenario()
+    assert tuple(scenario.classifier.windows) == DEFAULT_WINDOWS == (8, 10, 12)  # the paper's
+
+
+def test_the_tuned_file_is_the_shipped_one_with_the_tuned_windows():
+    tuned = ts.load_teleop_scenario(model_path("teleop_tuned.yaml"))
+    assert tuple(tuned.classifier.windows) == ts.TUNED_WINDOWS
+    tuned.classifier.windows = list(DEFAULT_WINDOWS)
+    assert tuned == ts.TeleopScenario()
 
 
 def test_good_file(tmp_path):

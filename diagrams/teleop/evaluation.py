@@ -15,9 +15,10 @@ model), logged at 1 ms. Definitions:
   minutes) at which ``predicted_phase`` equals the true phase; undecided
   (−1, before the classifier's ``min_symbols``) counts as wrong. The
   symbol-weighted rate (fraction of emitted symbols after which the decision is
-  right) is reported too, and both under the paper's windows (8, 10, 12) on the
-  same runs (``online_paper_windows``: the classifier replayed over the
-  recorded symbols, :mod:`teleop_replay`).
+  right) is reported too, and both under the paper's windows (8, 10, 12) and the
+  tuned ones (2, 3, 4) on the same runs (``online_paper_windows``,
+  ``online_tuned_windows``: the classifier replayed over the recorded symbols,
+  :mod:`teleop_replay`).
 - **detection latency**: for every change of the true phase (transport ↔
   positioning; a transport followed by a transport is no change), the time
   from the change until ``predicted_phase`` first equals the new phase. If the
@@ -85,6 +86,10 @@ from intentsim.systems.teleop.symbolize import (
     hysteresis_from_noise,
     symbol_bits,
 )
+
+#: Windows every online run is also replayed under (JSON ``online_<key>``): the paper's
+#: (the shipped scenario's) and those chosen on the training seeds.
+REPLAYED_WINDOWS = {"paper_windows": PAPER_WINDOWS, "tuned_windows": ts.TUNED_WINDOWS}
 
 EVALUATION_SEEDS = (1, 2, 3)
 #: Steady-state recording for the noise-based hysteresis (s).
@@ -339,19 +344,23 @@ def _evaluate(scenario, model, motion_model, seeds, figures, progress, engine) -
         s.classifier = dataclasses.replace(base, model=models[name])
         runs = online_runs(s, seeds, progress, cluster=engine)
         per_run = [online_metrics(r) for r in runs]
-        # The same runs under the paper's windows: the classifier replayed, not re-simulated.
+        # The same runs under the paper's and the tuned windows: the classifier replayed,
+        # not re-simulated.
         bank = scenario_bank(s)
-        paper = [online_metrics(replayed_run(r, bank, PAPER_WINDOWS, min(PAPER_WINDOWS)))
-                 for r in runs]
         results[name] = {"cv": cv, "n_states": n_states, "selection": why,
                          "recording_seeds": rec_seeds, "runs": runs, "per_run": per_run,
                          "symbol_lengths": lengths,
-                         "pooled": pooled(per_run, [r.times.size for r in runs]),
-                         "paper_windows": pooled(paper, [r.times.size for r in runs])}
+                         "pooled": pooled(per_run, [r.times.size for r in runs])}
+        for key, windows in REPLAYED_WINDOWS.items():
+            replayed = [online_metrics(replayed_run(r, bank, windows, min(windows)))
+                        for r in runs]
+            results[name][key] = pooled(replayed, [r.times.size for r in runs])
         progress(f"{name}: online recognition {results[name]['pooled']['recognition_rate']:.3f}"
-                 f" (windows {tuple(s.classifier.windows)}); paper windows {PAPER_WINDOWS}: "
-                 f"{results[name]['paper_windows']['recognition_rate']:.3f}, mean latency "
-                 f"{results[name]['paper_windows']['mean_detection_latency_s']:.2f} s")
+                 f" (windows {tuple(s.classifier.windows)}); " + "; ".join(
+                     f"{key.replace('_', ' ')} {windows}: "
+                     f"{results[name][key]['recognition_rate']:.3f}, mean latency "
+                     f"{results[name][key]['mean_detection_latency_s']:.2f} s"
+                     for key, windows in REPLAYED_WINDOWS.items()))
     full, motion = results["full"], results["motion_only"]
     report.update({
         "offline_cv_accuracy": full["cv"][str(full["n_states"])]["mean_accuracy"],
@@ -370,7 +379,8 @@ def _evaluate(scenario, model, motion_model, seeds, figures, progress, engine) -
             "recording_seeds": r["recording_seeds"],
             "symbol_lengths": r["symbol_lengths"],
             "online": r["pooled"],
-            "online_paper_windows": {"windows": list(PAPER_WINDOWS), **r["paper_windows"]},
+            **{f"online_{key}": {"windows": list(windows), **r[key]}
+               for key, windows in REPLAYED_WINDOWS.items()},
             "per_run": r["per_run"],
         }
     report["symbol_lengths"] = full["symbol_lengths"]

@@ -32,6 +32,7 @@ from intentsim.systems.teleop import symbolize as sym
 from intentsim.systems.teleop.haptic_friction import InterfaceParameters
 from intentsim.systems.teleop.operator_planning import OperatorParameters
 from intentsim.systems.teleop.phase_assistance_core import AssistanceLevels
+from intentsim.systems.teleop.phase_hmm_bank import DEFAULT_WINDOWS
 
 #: Names of the interface's sensor channels, in the order of its ``sensors`` port.
 SENSOR_CHANNELS = sym.TABLE_I_SIGNALS
@@ -102,6 +103,11 @@ class Symbolizer:
                           nan_policy=self.nan_policy, position_origin=self.position_origin)
 
 
+#: The classifier windows chosen on the training seeds (``models/teleop_tuned.yaml``; see
+#: :class:`HmmBank`).
+TUNED_WINDOWS = (2, 3, 4)
+
+
 @dataclasses.dataclass
 class HmmBank:
     """Classifier: two categorical HMMs (transport, positioning), section III.
@@ -113,21 +119,23 @@ class HmmBank:
     first decision (0: the shortest window, ``min(windows)``; the diagram and the
     replay both read it through :func:`decision_min_symbols`).
 
-    Default windows (2, 3, 4), chosen on the training seeds 1000–1002 (never
-    the evaluation seeds) by ``examples/teleop_window_selection.py``, by
-    time-weighted recognition rate, ties to the lower detection latency
-    (:mod:`~intentsim.diagrams.teleop.window_selection`): the paper's (8, 10, 12)
-    were as long as its phases (8–12 symbols), so on phases as long as the
-    paper's they span a whole phase and wait for it to end. ``min_symbols`` stays
-    0 (after the shortest window) where the selection's best candidate would
-    decide from the first symbol: within its tie tolerance, and this schema's
-    convention. The scores behind both choices are what that command prints
-    (``docs/teleop_tuning.md``). ``windows: [8, 10, 12]`` is the paper's setting.
+    Default windows: the paper's (8, 10, 12), the system's own
+    (:data:`~intentsim.systems.teleop.phase_hmm_bank.DEFAULT_WINDOWS`): the shipped
+    scenario is faithful, as the paper PF is. :data:`TUNED_WINDOWS` (2, 3, 4), chosen
+    on the training seeds 1000–1002 (never the evaluation seeds) by
+    ``examples/teleop_window_selection.py``, by time-weighted recognition rate, ties
+    to the lower detection latency (:mod:`~intentsim.diagrams.teleop.window_selection`),
+    ship as ``models/teleop_tuned.yaml``: the paper's windows are as long as its
+    phases (8–12 symbols), so on phases as long as the paper's they span a whole
+    phase and wait for it to end. ``min_symbols`` stays 0 (after the shortest
+    window) where the selection's best candidate would decide from the first
+    symbol: within its tie tolerance, and this schema's convention. The scores
+    behind both choices are what that command prints (``docs/teleop_tuning.md``).
     """
 
     model: str = ""
     period: float = 0.001
-    windows: list[int] = dataclasses.field(default_factory=lambda: [2, 3, 4])
+    windows: list[int] = dataclasses.field(default_factory=lambda: list(DEFAULT_WINDOWS))
     min_symbols: int = 0
 
 
