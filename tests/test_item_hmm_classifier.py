@@ -5,11 +5,12 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
-from test_item_hmm_bank import ITEMS, gaussian_bank, scene
+from test_item_hmm_bank import ITEMS, candidate_bank, gaussian_bank, scene
 from test_phase_hmm_bank import categorical_bank
 
 from intentsim.systems.prosthesis import item_hmm_bank as ib
 from intentsim.systems.prosthesis.item_hmm_classifier import ItemHmmClassifier
+from intentsim.systems.prosthesis.scene import make_scene
 
 
 def outputs(system, context):
@@ -181,3 +182,23 @@ def test_constructor_errors():
 def test_warmup_frames_are_the_undecided_steps():
     assert ItemHmmClassifier(gaussian_bank(), undecided_steps=25).warmup_frames == 25
     assert ItemHmmClassifier(gaussian_bank()).warmup_frames == 0
+
+
+def test_a_candidate_bank_judges_no_item_when_no_candidate_is_target_like():
+    """K + 1 probabilities: softmax of [s_1, ..., s_K, 0]; −2 while every s_k < 0."""
+    bank = candidate_bank(seed=1)
+    toy = make_scene(["a", "b", "c"], [[-0.2, 0.0, -0.1], [0.0, 0.0, -0.1], [0.2, 0.0, -0.1]])
+    system = ItemHmmClassifier(bank, scene=toy, no_item=True)
+    assert system.GetOutputPort("item_probabilities").size() == 4
+    context = system.CreateDefaultContext()
+    for z in reach(3, n=12):
+        system.GetInputPort("measurement").FixValue(context, z)
+        step(system, context)
+        out = outputs(system, context)
+        s = out["log_likelihoods"]
+        e = np.exp(np.append(s, 0.0) - max(s.max(), 0.0))
+        np.testing.assert_allclose(out["item_probabilities"], e / e.sum())
+        expected = -2 if s.max() < 0 else int(np.argmax(s))
+        assert out["predicted_item"][0] == expected
+    with pytest.raises(ValueError, match="only a candidate bank"):
+        ItemHmmClassifier(gaussian_bank(), no_item=True)

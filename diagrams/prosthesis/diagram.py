@@ -139,7 +139,7 @@ def _make_hmm_bank(config: ps.HmmBank, scene: Scene, period: float, seed: int):
     path = model_file(config.model, "prosthesis_hmm.npz")
     bank = load_item_bank(path, scene=scene)
     return ItemHmmClassifier(bank, scene=scene, period=period, offset=ESTIMATOR_OFFSET,
-                             undecided_steps=config.undecided_steps)
+                             undecided_steps=config.undecided_steps, no_item=config.no_item)
 
 
 def _make_nearest_item(config: ps.NearestItem, scene: Scene, period: float, seed: int):

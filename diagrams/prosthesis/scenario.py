@@ -113,6 +113,9 @@ class HmmBank:
 
     model: str = ""
     undecided_steps: int = 25
+    #: Judge "no item" (a candidate bank, O(5), only: no candidate more target-like than
+    #: not; see :class:`~intentsim.systems.prosthesis.item_hmm_classifier.ItemHmmClassifier`).
+    no_item: bool = False
 
 
 @dataclasses.dataclass

@@ -13,6 +13,7 @@ from intentsim.systems.prosthesis.item_hmm_bank import (
     initial_online_state,
     prosthesis_step,
 )
+from intentsim.systems.prosthesis.scene import NO_ITEM
 from intentsim.systems.shared.hmm_forward import softmax_log_likelihoods
 from intentsim.systems.shared.system_contexts import (
     check_integer,
@@ -66,6 +67,13 @@ class ItemHmmClassifier(LeafSystem):
     the dropouts; :attr:`warmup_frames`), and always −1 before the first valid
     sample; ``time_to_arrive`` is always −1 (an HMM does not estimate it).
 
+    ``no_item`` (a candidate bank only) adds "no item" as one more hypothesis whose
+    score is 0: the likelihood ratio of a candidate that looks no more like a target
+    than like a non-target. ``item_probabilities`` then has K + 1 entries (softmax of
+    [s_1, ..., s_K, 0], "no item" last) and ``predicted_item`` is −2 while no
+    candidate's recent frames are more target-like than not (with the bank's
+    forgetting, s_κ is recent evidence).
+
     All outputs depend on the discrete state only (no direct feedthrough):
     ``log_likelihoods`` is a state output port, the other outputs declare the
     state they read as their only prerequisites. The update also runs as a
@@ -74,7 +82,7 @@ class ItemHmmClassifier(LeafSystem):
     """
 
     def __init__(self, bank: ProsthesisBank, *, scene=None, period: float = DEFAULT_PERIOD,
-                 offset: float = 0.0, undecided_steps: int = 0):
+                 offset: float = 0.0, undecided_steps: int = 0, no_item: bool = False):
         """
         Args:
             bank: the per-item models.
@@ -83,6 +91,7 @@ class ItemHmmClassifier(LeafSystem):
             period: update period in seconds (default 1/30 s).
             offset: time of the first update (s), in [0, period).
             undecided_steps: sampling steps before the first decision (0).
+            no_item: judge "no item" (a candidate bank only): see the class docstring.
         """
         super().__init__()
         if not isinstance(bank, (ItemHmmBank, CandidateHmmBank)):
@@ -93,6 +102,10 @@ class ItemHmmClassifier(LeafSystem):
         self._bank = bank
         self._items = bank.items_for(scene)
         k = len(self._items)
+        if no_item and not isinstance(bank, CandidateHmmBank):
+            raise ValueError("no_item: only a candidate bank (feature set O(5)) can judge "
+                             '"no item"; its scores are likelihood ratios against a non-target')
+        self._no_item = bool(no_item)
         state = initial_online_state(bank, k)
         self._measurement = self.DeclareVectorInputPort("measurement", 3)
         self._valid = self.DeclareVectorInputPort("measurement_valid", 1)
@@ -105,7 +118,8 @@ class ItemHmmClassifier(LeafSystem):
         decided_ticket = ll_ticket | {self.discrete_state_ticket(self._count_index),
                                       self.discrete_state_ticket(self._steps_index)}
         self.DeclareVectorOutputPort(
-            "item_probabilities", k, self._calc_probabilities, prerequisites_of_calc=ll_ticket
+            "item_probabilities", k + int(self._no_item), self._calc_probabilities,
+            prerequisites_of_calc=ll_ticket
         )
         self.DeclareVectorOutputPort(
             "predicted_item", 1, self._calc_prediction, prerequisites_of_calc=decided_ticket
@@ -145,13 +159,22 @@ class ItemHmmClassifier(LeafSystem):
     def _log_likelihoods(self, context) -> np.ndarray:
         return context.get_discrete_state(self._ll_index).value()
 
+    def _scores(self, context) -> np.ndarray:
+        """The hypotheses' scores: the K log-likelihoods (ratios), and 0 for "no item"."""
+        ll = self._log_likelihoods(context)
+        return np.append(ll, 0.0) if self._no_item else ll
+
     def _calc_probabilities(self, context, output) -> None:
-        output.SetFromVector(softmax_log_likelihoods(self._log_likelihoods(context)))
+        output.SetFromVector(softmax_log_likelihoods(self._scores(context)))
 
     def _calc_prediction(self, context, output) -> None:
         steps = context.get_discrete_state(self._steps_index).GetAtIndex(0)
         decided = steps > self._undecided_steps and self.observation_count(context) > 0
-        output.SetAtIndex(0, float(np.argmax(self._log_likelihoods(context))) if decided else -1.0)
+        best = int(np.argmax(self._scores(context)))
+        if not decided:
+            output.SetAtIndex(0, -1.0)
+        else:
+            output.SetAtIndex(0, float(NO_ITEM if best == len(self._items) else best))
 
     def _calc_time_to_arrive(self, context, output) -> None:
         output.SetAtIndex(0, -1.0)
