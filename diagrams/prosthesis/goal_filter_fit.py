@@ -205,7 +205,7 @@ def hypothesis_cues(model: gf.GoalFilterModel, g: gf.Geometry, no_item: bool) ->
     phi = gf.cues(model, g)
     if not no_item:
         return phi
-    null = gf.no_item_features(model, g)
+    null = gf.no_item_features(model, g, phi)
     items = np.concatenate([phi, np.zeros(phi.shape[:-1] + null.shape[-1:])], axis=-1)
     none = np.concatenate([np.zeros(phi.shape[:-2] + phi.shape[-1:]), null], axis=-1)
     return np.concatenate([items, none[..., None, :]], axis=-2)

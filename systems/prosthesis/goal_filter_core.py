@@ -87,7 +87,7 @@ stands out from what the best of them shows on each cue (a hand at rest, or movi
 but toward nothing). The recursion above runs over the K + 1
 hypotheses (K replaced by K + 1, b_0 uniform over them); the outputs are K + 1
 probabilities, "no item" last, and the decision −2
-(:data:`~intentsim.systems.prosthesis.baseline_estimators_core.NO_ITEM`) while ∅
+(:data:`~intentsim.systems.prosthesis.scene.NO_ITEM`) while ∅
 leads. ν (2 + F numbers) is shared by every scene, so the model stays layout-free.
 
 **Decision and time to arrive.** ``predicted_item`` is argmax_k b_t(k), −1 on
@@ -453,22 +453,25 @@ def cues(model: GoalFilterModel, g: Geometry) -> np.ndarray:
     return all_cues(model, g)[..., model.cue_index]
 
 
-def no_item_features(model: GoalFilterModel, g: Geometry) -> np.ndarray:
+def no_item_features(model: GoalFilterModel, g: Geometry,
+                     phi: np.ndarray | None = None) -> np.ndarray:
     """The "no item" hypothesis's features ψ_t = [1, γ_t, max_k φ_t(k)] (..., 2 + F): a
-    bias, the speed gate and, cue by cue, the best any item scores."""
+    bias, the speed gate and, cue by cue, the best any item scores (``phi``: the frames'
+    :func:`cues`, if the caller has them)."""
     gate = g.speed / (g.speed + model.speed_scale)
-    best = np.max(cues(model, g), axis=-2)
+    best = np.max(cues(model, g) if phi is None else phi, axis=-2)
     return np.concatenate([np.stack([np.ones_like(gate), gate], axis=-1), best], axis=-1)
 
 
 def log_likelihoods(model: GoalFilterModel, g: Geometry) -> np.ndarray:
-    """The unnormalised log L_t (..., K): w · φ_t(k), and ν · [1, γ_t] last (..., K + 1)
-    for a model that judges "no item"."""
-    scores = cues(model, g) @ model.weights
+    """The unnormalised log L_t (..., K): w · φ_t(k), and ν · ψ_t last (..., K + 1) for a
+    model that judges "no item"."""
+    phi = cues(model, g)
+    scores = phi @ model.weights
     if not model.judges_no_item:
         return scores
-    return np.concatenate([scores, (no_item_features(model, g) @ model.no_item_weights)[
-        ..., None]], axis=-1)
+    null = no_item_features(model, g, phi) @ model.no_item_weights
+    return np.concatenate([scores, null[..., None]], axis=-1)
 
 
 def transition_coefficients(switch_probability: float, num_items: int) -> tuple[float, float]:
