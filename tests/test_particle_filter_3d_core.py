@@ -288,3 +288,22 @@ def test_bad_parameters_name_the_field(surround):
     with pytest.raises(ValueError, match="empty prior box"):
         Filter3DCore(surround, ParticleFilter3DParams(state_min=[0, 0, 0, 1],
                                                       state_max=[1, 1, 1, 1]))
+
+
+def test_no_item_is_a_hypothesis_of_fixed_divergence(surround):
+    """D_∅ = 0 never loses (a KL divergence is >= 0): "no item" from frame T on; a D_∅ no
+    item reaches changes no decision; the probabilities are softmax of −[D, D_∅]."""
+    t, z = minimum_jerk([0, 0.04, 0], surround.item_positions[4])
+    plain = run(Filter3DCore(surround), t, z)
+    for tau, expect_none in ((0.0, True), (1e9, False)):
+        core = Filter3DCore(surround, ParticleFilter3DParams(no_item_divergence=tau))
+        assert core.judges_no_item
+        states = run(core, t, z)
+        assert all(s.item_probabilities.shape == (7,) for s in states)
+        for s, p in zip(states[core.warmup - 1:], plain[core.warmup - 1:], strict=True):
+            assert s.predicted_item == (-2 if expect_none else p.predicted_item)
+            expected = np.exp(-np.append(s.item_divergences, tau))
+            np.testing.assert_allclose(s.item_probabilities, expected / expected.sum(),
+                                       atol=1e-12)
+    with pytest.raises(ValueError, match="no_item_divergence"):
+        ParticleFilter3DParams(no_item_divergence=math.nan).validate()

@@ -46,7 +46,11 @@ generalises its state and cues:
   particle posterior (:func:`~intentsim.systems.prosthesis.intent_cues_3d.item_divergences`);
   ``predicted_item = argmin D``, −1 while undecided, on ties (best two within
   :data:`TIE_TOLERANCE` nats) and on a degenerate particle set (no finite
-  divergence); ``item_probabilities = softmax(-D / temperature)``.
+  divergence); ``item_probabilities = softmax(-D / temperature)``. With
+  ``no_item_divergence`` D_∅ ≥ 0 (issue 25) "no item" is one more hypothesis of
+  that divergence: K + 1 probabilities (softmax of −[D_1..D_K, D_∅] / temperature,
+  "no item" last) and ``predicted_item`` −2 while every D_k exceeds D_∅ (the goal
+  points are near no object).
 - **Warm-up**: −1 and uniform probabilities until ``T`` time steps have run and a
   measurement has arrived: T = 5 frames (0.17 s at 30 Hz), the first step with a
   path fit. ``time_to_arrive`` is the weighted mean t_a (from the first step on).
@@ -94,6 +98,7 @@ import numpy as np
 from intentsim.systems.prosthesis import intent_cues_3d as cues
 from intentsim.systems.prosthesis import resampling
 from intentsim.systems.prosthesis.particle_prior import initial_generator, prior_box, step_generator
+from intentsim.systems.prosthesis.scene import NO_ITEM
 
 #: Best two divergences closer than this (nats) are a tie: no decision.
 TIE_TOLERANCE = 1e-9
@@ -239,6 +244,9 @@ class ParticleFilter3DParams:
     state_min: list[float] = dataclasses.field(default_factory=list)
     #: x_max [g_x, g_y, g_z, t_a] overriding the default box; [] = from the scene.
     state_max: list[float] = dataclasses.field(default_factory=list)
+    #: "No item" (issue 25) as one more hypothesis of divergence D_∅ [nats]: the
+    #: particles' goal points are near no item while every D_k exceeds it; < 0: none.
+    no_item_divergence: float = -1.0
 
     def validate(self) -> "ParticleFilter3DParams":
         """Raise ``ValueError`` naming the first bad field; returns ``self``."""
@@ -279,6 +287,8 @@ class ParticleFilter3DParams:
                       "arrival_radius", "prior_margin"):
             need(number(getattr(self, field)) and getattr(self, field) >= 0, field,
                  "must be >= 0")
+        need(number(self.no_item_divergence), "no_item_divergence",
+             "must be a finite number (< 0: no \"no item\" hypothesis)")
         for field in ("state_min", "state_max"):
             v = getattr(self, field)
             need(isinstance(v, (list, tuple)) and len(v) in (0, 4)
@@ -355,7 +365,9 @@ class Filter3DCore:
         self.warmup = p.warmup
         self.history_length = max(p.fit_points, p.curve_points)
         self._std = np.asarray(p.transition_std, dtype=float)
-        self._uniform = np.full(self.num_items, 1.0 / self.num_items)
+        self.judges_no_item = p.no_item_divergence >= 0
+        hypotheses = self.num_items + int(self.judges_no_item)
+        self._uniform = np.full(hypotheses, 1.0 / hypotheses)
         self.box_min, self.box_max = self.state_box()
         self._ramp = np.arange(self.num_particles, dtype=float)
         self._ones = np.ones(self.num_particles)
@@ -520,10 +532,13 @@ class Filter3DCore:
         predicted = -1
         probabilities = self._uniform.copy()
         if state.step + 1 >= self.warmup and received > 0:
-            predicted = decide(div)
+            scored = np.append(div, p.no_item_divergence) if self.judges_no_item else div
+            predicted = decide(scored)
+            if predicted == self.num_items:  # "no item" is the least divergent
+                predicted = NO_ITEM
             if np.any(np.isfinite(div)):
                 probabilities = resampling.normalise_log_weights(
-                    -div / p.probability_temperature)
+                    -scored / p.probability_temperature)
         return Filter3DState(
             particles=particles, weights=weights, history=history, paths=paths,
             start=start.copy(),
