@@ -185,4 +185,5 @@ def test_evaluate_grasp_on_mixed_data_reports_false_closes(capsys):
                                world="surround")
     assert set(result["false_closes"]) == {"heading", "oracle"}
     assert result["false_closes"]["heading"]["movements"] == 4
+    assert set(result["false_closes"]["heading"]) >= {"per_movement", "per_minute"}
     assert "false closes" in grasp.format_table(result)

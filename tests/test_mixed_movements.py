@@ -153,6 +153,10 @@ def test_mixed_scores_by_hand():
     assert table["frame_accuracy"] == pytest.approx(np.mean([3 / 5, 2 / 6, 3 / 6]))
     assert table["switch_latency"] == {"median_s": pytest.approx(0.25), "never_settled": 0.5,
                                        "switches": 2}
+    # ARCHITECTURE.md's keys: the 90th percentile is past a change that never settles
+    assert table["switch_latency_s"] == {"median": pytest.approx(0.25), "p90": None}
+    settled = metrics.aggregate_mixed([s] * 19 + [never])  # 1 in 20 never settles
+    assert settled["switch_latency_s"]["p90"] == pytest.approx(0.25)
 
 
 def test_evaluate_on_mixed_data_scores_every_method_and_trains_on_its_folds(monkeypatch):
@@ -179,6 +183,8 @@ def test_evaluate_on_mixed_data_scores_every_method_and_trains_on_its_folds(monk
     assert result["mixed"]["false_intent_rate"] < 1.0
     for table in (result, *result["baselines"].values()):
         mixed = table["mixed"]
+        assert table["false_intent_rate"] == mixed["false_intent_rate"]
+        assert set(table["switch_latency_s"]) == {"median", "p90"}
         assert 0 <= mixed["frame_accuracy"] <= 1 and mixed["none_frames"] > 0
         assert mixed["switch_latency"]["switches"] == int(np.isfinite(data.switch_time).sum())
     # the bases are the clean reaches': as many as there are

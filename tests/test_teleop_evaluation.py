@@ -71,6 +71,10 @@ def test_evaluate_command(tmp_path):
     # latency of the detected changes 1.1 s vs 1.4 s (the windows of 8-12 symbols span
     # about one phase). A regression breaks these.
     assert report["offline_cv_accuracy"] >= 0.9
+    variants = report["variants"]
+    assert variants["paper_windows"]["online_recognition_rate"] == pytest.approx(
+        report["online_recognition_rate"])  # the shipped scenario runs the paper's windows
+    assert variants["tuned_windows"]["windows"] == [2, 3, 4]
     assert report["online_recognition_rate"] >= 0.65
     assert report["motion_only_online_rate"] < report["online_recognition_rate"] - 0.1
     assert report["motion_only_offline_cv_accuracy"] < report["offline_cv_accuracy"]

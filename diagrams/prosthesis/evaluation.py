@@ -169,8 +169,9 @@ def score_runs(runs: list[dict], dataset: ReachDataset, *, skip: int,
                                           duration))
     table = {**metrics.aggregate(scores, np.array(labels), dataset.scene.num_items),
              **metrics.aggregate_early(early)}
-    if mixed is not None:
-        table["mixed"] = mixed
+    if mixed is not None:  # ARCHITECTURE.md's keys at the table's top, the rest beside
+        table.update(mixed=mixed, false_intent_rate=mixed["false_intent_rate"],
+                     switch_latency_s=mixed["switch_latency_s"])
     return table
 
 

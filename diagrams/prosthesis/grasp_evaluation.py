@@ -266,7 +266,7 @@ def false_closes(runs: list[dict], dataset: ReachDataset, subjects=None) -> dict
         n += 1
         hits += false_close(run["closing_item"], intent[rows])
         minutes += float(np.ptp(dataset.t[rows])) / 60.0
-    return {"movements": n, "false_closes": hits, "rate": hits / n if n else None,
+    return {"movements": n, "false_closes": hits, "per_movement": hits / n if n else None,
             "per_minute": hits / minutes if minutes > 0 else None}
 
 
@@ -503,7 +503,7 @@ def format_table(result: dict) -> str:
                      "during a movement toward no item, or on the item a change of mind gave up)")
         for name, f in result["false_closes"].items():
             lines.append(f"{name:<10}{f['false_closes']:>5d} of {f['movements']} "
-                         f"({_fmt(f['rate'], '5.3f')}), "
+                         f"({_fmt(f['per_movement'], '5.3f')}), "
                          f"{_fmt(f['per_minute'], '5.2f')} per minute")
     if result["pf_over_oracle"] is not None:
         lines.append(f"PF success / oracle success: {result['pf_over_oracle']:.3f} "

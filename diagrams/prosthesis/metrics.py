@@ -33,6 +33,8 @@ that never do: wrong on their last frame).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from intentsim.systems.prosthesis.scene import NO_ITEM
@@ -194,7 +196,13 @@ def aggregate_mixed(scores: list[dict]) -> dict:
     none = sum(s["none_frames"] for s in scores)
     latencies = np.array([s["switch_latency"] for s in scores if s["switch"]], dtype=float)
     settled = latencies[np.isfinite(latencies)]
+    # The 90th percentile counts a change of mind that never settles as infinitely late
+    # (None when more than a tenth never do).
+    p90 = (float(np.percentile(np.where(np.isfinite(latencies), latencies, np.inf), 90,
+                               method="higher")) if latencies.size else math.inf)
     return {"frame_accuracy": float(np.mean(share)) if share else None,
+            "switch_latency_s": {"median": float(np.median(settled)) if settled.size else None,
+                                 "p90": p90 if math.isfinite(p90) else None},
             "false_intent_rate": (sum(s["false_intent"] for s in scores) / none
                                   if none else None),
             "none_frames": none,

@@ -370,6 +370,14 @@ def _evaluate(scenario, model, motion_model, seeds, figures, progress, engine) -
         "motion_only_mean_detection_latency_s": motion["pooled"]["mean_detection_latency_s"],
         "motion_only_offline_cv_accuracy":
             motion["cv"][str(motion["n_states"])]["mean_accuracy"],
+        # the same runs replayed under other windows (ARCHITECTURE.md's ``variants``)
+        "variants": {key: {"windows": list(windows),
+                           "online_recognition_rate": full[key]["recognition_rate"],
+                           "motion_only_online_rate": motion[key]["recognition_rate"],
+                           "mean_detection_latency_s": full[key]["mean_detection_latency_s"],
+                           "motion_only_mean_detection_latency_s":
+                               motion[key]["mean_detection_latency_s"]}
+                     for key, windows in REPLAYED_WINDOWS.items()},
     })
     for name, r in results.items():
         report[name] = {
