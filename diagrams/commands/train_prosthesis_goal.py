@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +41,8 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
     dataset = load_reach_dataset(args.dataset, checked=not args.unchecked)
+    print(f"fitting the goal filter on {dataset.num_reaches} reaches (L-BFGS-B, seconds to a "
+          "minute) ...", file=sys.stderr, flush=True)
     model = train_goal_filter(dataset, np.arange(dataset.num_reaches), seed=args.seed)
     training = dict(model.training)
     training["dataset"] = args.dataset.name
