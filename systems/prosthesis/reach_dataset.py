@@ -227,13 +227,12 @@ def validate(arrays: dict[str, np.ndarray], source: str = "<dataset>") -> ReachD
         if switch_time.shape != (num,) or np.isinf(switch_time).any():
             fail(f"switch_time must be one time or NaN per reach ({num})")
     moves_to_nothing = label == NO_ITEM if intent is not None else np.zeros(num, bool)
-    if not (np.issubdtype(subject.dtype, np.integer) or (
-            np.issubdtype(subject.dtype, np.floating) and np.all(np.isfinite(subject))
-            and np.all(subject == np.round(subject)))):
-        bad = np.flatnonzero(~np.isfinite(subject) | (subject != np.round(subject))) \
-            if np.issubdtype(subject.dtype, np.number) else [0]
-        fail(f"subject must be integer ids (subject of reach {bad[0]} is "
-             f"{subject[bad[0]]})")
+    if not np.issubdtype(subject.dtype, np.integer):  # floats may hold integer ids
+        bad = (np.flatnonzero(~(np.isfinite(subject) & (subject == np.round(subject))))
+               if np.issubdtype(subject.dtype, np.floating) else np.arange(num))
+        if bad.size:
+            fail(f"subject must be integer ids (subject of reach {bad[0]} is "
+                 f"{subject[bad[0]]})")
     bad = np.flatnonzero(((label < 0) & ~moves_to_nothing) | (label >= scene.num_items))
     if bad.size:
         fail(f"label of reach {bad[0]} is {label[bad[0]]}, outside 0..{scene.num_items - 1}")

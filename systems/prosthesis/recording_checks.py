@@ -113,9 +113,10 @@ def check_scene_fit(z: np.ndarray, offsets: np.ndarray, label: np.ndarray,
     toward_items = np.flatnonzero(label >= 0)  # not the movements toward no item
     if toward_items.size == 0:
         return
+    rows = _reach_rows(offsets)
     ends = []
-    for rows in np.asarray(_reach_rows(offsets), dtype=object)[toward_items]:
-        zr = z[rows]
+    for r in toward_items:
+        zr = z[rows[r]]
         ends.append(zr[np.isfinite(zr).all(axis=1)][-1])
     label = label[toward_items]
     nearest = np.argmin(np.linalg.norm(np.asarray(ends)[:, None, :] - items[None], axis=2),
