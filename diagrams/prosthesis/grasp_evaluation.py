@@ -446,6 +446,7 @@ def evaluate(dataset: ReachDataset, scenario: ps.ProsthesisScenario, methods=MET
         return {name: (table[name][key] if name in table else None) for name in methods}
 
     config = controller_config(scenario)
+    trained_cv = {name: {"cv": evaluation.CV_DEFAULT, "folds": folds} for name in requests}
     oracle = tables.get(ORACLE, {}).get("success_rate")
     pf = tables.get("pf", {}).get("success_rate")
     result = {
@@ -465,8 +466,8 @@ def evaluate(dataset: ReachDataset, scenario: ps.ProsthesisScenario, methods=MET
         "hand": dataclasses.asdict(config.hand),
         "post_arrival_s": POST_ARRIVAL_S, "success_window_s": SUCCESS_WINDOW_S,
         "closed_tolerance_m": controller_core.CLOSED_TOLERANCE,
-        "hmm_cv": {"cv": evaluation.CV_DEFAULT, "folds": folds} if "hmm" in runs else None,
-        "trained_cv": {name: {"cv": evaluation.CV_DEFAULT, "folds": folds} for name in requests},
+        "hmm_cv": trained_cv.get("hmm"),  # the key before the goal filter trained here too
+        "trained_cv": trained_cv,
         "false_closes": ({name: false_closes(runs[name], dataset) for name in runs}
                          if dataset.intent is not None else None),
         "engine": engine_name, "wall_time_s": time.perf_counter() - start,

@@ -607,7 +607,6 @@ def _metadata(model: GoalFilterModel) -> dict:
 
 def save_goal_filter(model: GoalFilterModel, path: str | Path) -> Path:
     """Write ``model`` to ``path`` (the module docstring's format; atomic replace)."""
-    path = Path(path)
     arrays = {"metadata": np.array(json.dumps(_metadata(model), sort_keys=True)),
               "weights": np.asarray(model.weights), "tta_coefficients":
               np.asarray(model.tta_coefficients)}
