@@ -1,6 +1,7 @@
 """GraspController in isolation: fixed estimate inputs, forced and periodic updates."""
 
 import numpy as np
+import pytest
 from pydrake.systems.analysis import Simulator
 
 from intentsim.systems.prosthesis import grasp_controller_core as core
@@ -60,7 +61,7 @@ def test_unconnected_palm_never_closes_by_distance():
 def test_kinematic_timing_closes_on_the_palm_stream_and_matches_the_core():
     params = GraspControllerParams(approach_distance=np.inf, timing="kinematic",
                                    tau_window=4, tau_gain=1.0, contact_distance=0.0,
-                                   closing_margin=0.0)
+                                   closing_margin=0.0, preclose_clearance=np.inf)
     controller = GraspController(SCENE, params)
     context = controller.CreateDefaultContext()
     controller.GetInputPort("item_probabilities").FixValue(context, [0.05, 0.95])
@@ -88,7 +89,7 @@ def test_an_invalid_frame_is_a_nan_palm_and_the_fit_window_is_the_state():
     params = GraspControllerParams(timing="minimum_jerk", fit_window=12)
     controller = GraspController(SCENE, params)
     context = controller.CreateDefaultContext()
-    assert context.get_discrete_state(0).size() == 2 + 3 * 12 + 1
+    assert context.get_discrete_state(0).size() == 2 + 3 * 12 + 1 + 4  # + the hand copy
     controller.GetInputPort("item_probabilities").FixValue(context, [0.05, 0.95])
     controller.GetInputPort("predicted_item").FixValue(context, [1])
     controller.GetInputPort("time_to_arrive").FixValue(context, [-1.0])
@@ -100,3 +101,24 @@ def test_an_invalid_frame_is_a_nan_palm_and_the_fit_window_is_the_state():
     assert palms.shape == (3, 3)
     assert np.all(np.isnan(palms[1])) and np.all(np.isfinite(palms[[0, 2]]))
     assert outputs(controller, context) == [2.0, 0.1, -1.0]  # a hand at rest: no fit
+
+
+def test_preclose_in_the_system_matches_the_core_and_its_hand_copy_is_state():
+    params = GraspControllerParams(approach_distance=np.inf, timing="estimate",
+                                   closing_margin=0.0, preclose_clearance=0.02)
+    controller = GraspController(SCENE, params)
+    context = controller.CreateDefaultContext()
+    controller.GetInputPort("item_probabilities").FixValue(context, [0.05, 0.95])
+    controller.GetInputPort("predicted_item").FixValue(context, [1])
+    controller.GetInputPort("palm_position").FixValue(context, [0.1, 0.0, 0.2])
+    state = core.ControllerState()
+    for i in range(40):
+        tta = 2.0 - i / 30
+        controller.GetInputPort("time_to_arrive").FixValue(context, [tta])
+        forced(controller, context)
+        state = core.controller_step(state, [0.05, 0.95], [1], tta, [0.1, 0.0, 0.2],
+                                     controller.plan, params)
+        assert controller.controller_state(context) == state
+        assert outputs(controller, context)[:2] == list(core.commands(state, controller.plan,
+                                                                     params))
+    assert outputs(controller, context)[:2] == [2.0, pytest.approx(0.03)]  # pre-closed

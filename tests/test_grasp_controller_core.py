@@ -17,8 +17,10 @@ SCENE = make_scene(["cup", "card"], [[-0.1, 0.0, -0.1], [0.1, 0.0, -0.1]],
                    grasps=["power", "lateral"], widths=[0.07, 0.01])
 HAND = hand.HandParams()
 PLAN = core.GraspPlan.of(SCENE, HAND)
+# The open hand's rules (no pre-close: the tests of the pre-close set it)
 PARAMS = core.GraspControllerParams(confidence=0.6, closing_margin=0.0, close_distance=0.05,
-                                    approach_distance=np.inf, timing="estimate")
+                                    approach_distance=np.inf, timing="estimate",
+                                    preclose_clearance=np.inf)
 FAR = [0.0, 0.0, 0.3]
 
 
@@ -33,7 +35,7 @@ def run(stream, params=PARAMS):
     state, out = core.ControllerState(), []
     for p, k, tta, palm in stream:
         state = core.controller_step(state, p, [k], tta, palm, PLAN, params)
-        out.append(core.commands(state, PLAN))
+        out.append(core.commands(state, PLAN, params))
     return out
 
 
@@ -61,14 +63,15 @@ def test_margin_closes_earlier():
     times = np.arange(0, 1.5, 1 / 30)
     stream = [([0.1, 0.9], 1, 1.4 - t, FAR) for t in times]
     late = next(i for i, (_, a) in enumerate(run(stream)) if a < 0.1)
-    early_params = core.GraspControllerParams(0.6, 0.2, 0.05, np.inf, timing="estimate")
+    early_params = core.GraspControllerParams(0.6, 0.2, 0.05, np.inf, timing="estimate",
+                                              preclose_clearance=np.inf)
     early = next(i for i, (_, a) in enumerate(run(stream, early_params)) if a < 0.1)
     assert late - early == 6  # 0.2 s at 30 Hz
 
 
 def test_approach_gate_waits_for_the_palm():
     gated = core.GraspControllerParams(0.6, 0.0, 0.05, approach_distance=0.1,
-                                       timing="estimate")
+                                       timing="estimate", preclose_clearance=np.inf)
     assert run([([0, 1], 1, 0.1, FAR)], gated) == [(2.0, 0.1)]  # due, but 0.3 m away
     near = [0.1, 0.0, -0.1 + 0.09]
     assert run([([0, 1], 1, 0.1, near)], gated) == [(2.0, 0.01)]
@@ -111,8 +114,65 @@ def test_commands_are_never_nan(frames):
     for p0, k, tta in frames:
         state = core.controller_step(state, [p0, 1 - p0 if math.isfinite(p0) else p0], [k],
                                      tta, FAR, PLAN, PARAMS)
-        grip, aperture = core.commands(state, PLAN)
+        grip, aperture = core.commands(state, PLAN, PARAMS)
         assert grip in (-1.0, 0.0, 2.0) and aperture in (0.1, 0.07, 0.01)
+
+
+# -- the pre-close and the efference copy ------------------------------------------
+
+PRECLOSE = dataclasses.replace(PARAMS, preclose_clearance=0.02)
+
+
+def test_preclose_waits_for_the_grip_then_closes_to_the_clearance():
+    # confident on the card (lateral grip, 1 cm) and never due: open while the 0.5 s
+    # pattern switch runs on the open hand, then the card's width + 2 cm
+    stream = [([0.05, 0.95], 1, 5.0, FAR)] * 30
+    out = run(stream, PRECLOSE)
+    switched = [i for i, (_, aperture) in enumerate(out) if aperture < 0.1]
+    assert out[0] == (2.0, 0.1) and switched and switched[0] == 15  # 15 frames = 0.5 s
+    assert all(aperture == pytest.approx(0.03) for _, aperture in out[15:])
+    assert run(stream, PARAMS)[-1] == (2.0, 0.1)  # .inf: open until it closes
+
+
+def test_the_efference_copy_is_the_hand_under_the_held_commands():
+    stream = [([0.05, 0.95], 1, 5.0, FAR)] * 25 + [([0.95, 0.05], 0, 5.0, FAR)] * 30
+    state, held, real = core.ControllerState(), (-1.0, 0.1), hand.open_hand(HAND)
+    for p, k, tta, palm in stream:
+        state = core.controller_step(state, p, [k], tta, palm, PLAN, PRECLOSE)
+        real = hand.step(real, *held, PLAN.period, HAND)
+        held = core.commands(state, PLAN, PRECLOSE)
+        assert state.hand_state == real
+    # the switch to the cup's power grip reopened the hand first, then pre-closed it
+    assert real.grip == 0 and held == (0.0, pytest.approx(0.09))
+
+
+def test_a_preclosed_hand_closes_later_by_its_shorter_lead():
+    # t_a counts down from 2 s: pre-closed, the close starts when t_a reaches the lead
+    # from 3 cm to within 5 mm of the card's 1 cm, not the open hand's
+    frames = 60
+    stream = [([0.05, 0.95], 1, 2.0 - i / 30, FAR) for i in range(frames)]
+    due = {}
+    for name, params in (("open", PARAMS), ("preclosed", PRECLOSE)):
+        state = core.ControllerState()
+        for i, (p, k, tta, palm) in enumerate(stream):
+            before = state.hand_state
+            state = core.controller_step(state, p, [k], tta, palm, PLAN, params)
+            if state.closing_item == 1:
+                due[name] = (i, before)
+                break
+    lead = hand.time_to_reach(0.03, 0.01, core.CLOSED_TOLERANCE, HAND)
+    assert lead < PLAN.leads[1] / 2
+    i, _ = due["preclosed"]
+    assert 2.0 - i / 30 <= lead < 2.0 - (i - 1) / 30
+    i, _ = due["open"]
+    assert 2.0 - i / 30 <= PLAN.leads[1] < 2.0 - (i - 1) / 30
+
+
+def test_preclose_clearance_is_validated():
+    core.GraspControllerParams(preclose_clearance=math.inf).validate()
+    for bad in (0.0, core.CLOSED_TOLERANCE, -0.01, math.nan):
+        with pytest.raises(ValueError, match="preclose_clearance"):
+            core.GraspControllerParams(preclose_clearance=bad).validate()
 
 
 # -- the kinematic timing (Lee's tau) ----------------------------------------------
@@ -159,7 +219,7 @@ def test_tau_skips_dropouts_and_holds_on_a_dropout_now():
 KINEMATIC = core.GraspControllerParams(confidence=0.6, closing_margin=0.0,
                                        close_distance=0.05, approach_distance=np.inf,
                                        timing="kinematic", tau_window=4, tau_gain=1.0,
-                                       contact_distance=0.0)
+                                       contact_distance=0.0, preclose_clearance=np.inf)
 
 
 def test_kinematic_timing_closes_on_tau_not_on_the_estimate():

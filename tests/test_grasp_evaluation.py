@@ -129,6 +129,18 @@ def test_kinematic_replay_is_the_diagram_and_tune_chooses_a_timing(tiny):
     assert [p["confidence"] for p in tuning.get("grid_confidence", [{"confidence": 0.6}])] == [
         0.6]
     assert grasp.format_timing_choice(tuning)[0].startswith("  timing estimate")
+    # then the pre-close: every clearance at every margin of the chosen timing's grid
+    margins = grid["closing_margin_fit" if tuning["chosen"]["timing"] == "minimum_jerk"
+                   else "closing_margin"]
+    assert len(tuning["grid_preclose"]) == len(grid["preclose_clearance"]) * len(margins)
+    chosen = tuning["chosen"]["preclose_clearance"]
+    assert chosen == np.inf or chosen in grid["preclose_clearance"]
+
+
+def test_preclose_replay_is_the_diagram(tiny):
+    scenario = ps.ProsthesisScenario(controller=ps.GraspController(preclose_clearance=0.03))
+    run = assert_replay_is_the_diagram(grasp.method_scenario("pf", scenario), tiny, 0)
+    assert (run["aperture"] < 0.1).any()  # the hand pre-closed or closed
 
 
 def test_minimum_jerk_replay_is_the_diagram_through_dropouts(tiny):

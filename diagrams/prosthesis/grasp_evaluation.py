@@ -147,7 +147,8 @@ TUNING_GRID = {"confidence": (0.4, 0.5, 0.6, 0.7, 0.8, 0.9),
                "tau_window": (4, 6, 8),
                "closing_margin_kinematic": (-0.1, 0.0, 0.1),
                "fit_window": (45, 90),
-               "closing_margin_fit": (0.0, 0.05, 0.1, 0.15, 0.2, 0.25)}
+               "closing_margin_fit": (0.0, 0.05, 0.1, 0.15, 0.2, 0.25),
+               "preclose_clearance": (0.02, 0.03, 0.04, 0.05, 0.06)}
 
 
 def parse_methods(value) -> list[str]:
@@ -316,7 +317,7 @@ def replay_with_closing(run: dict, plan: controller_core.GraspPlan,
             state, run["probabilities"][k], run["predicted"][k], float(run["tta"][k]),
             palms[k], plan, params)
         hand = hand_core.step(hand, held[0], held[1], period, hand_params)
-        held = controller_core.commands(state, plan)
+        held = controller_core.commands(state, plan, params)
         grips.append(hand.grip)
         apertures.append(hand.aperture)
     return np.array(grips, dtype=int), np.array(apertures), int(state.closing_item)
@@ -333,6 +334,7 @@ def tune(runs: dict[str, list[dict]], dataset: ReachDataset, scenario: ps.Prosth
     plan = controller_core.GraspPlan.of(dataset.scene, hand_params, period=period)
     chosen = {f.name: getattr(config, f.name)
               for f in dataclasses.fields(controller_core.GraspControllerParams)}
+    chosen["preclose_clearance"] = float("inf")  # steps 1-2c choose for an open hand
 
     def success(name, **changes):
         params = controller_core.GraspControllerParams(**{**chosen, **changes})
@@ -388,6 +390,21 @@ def tune(runs: dict[str, list[dict]], dataset: ReachDataset, scenario: ps.Prosth
             chosen["confidence"] = max(again, key=lambda c: (again[c], c))
             record["grid_confidence"] = [{"confidence": c, "success_rate": v}
                                          for c, v in again.items()]
+        # 2d. the pre-close: clearance x margin at that timing and confidence; it
+        # replaces the open hand only if strictly better (ties: the first on the grid)
+        margins = grid["closing_margin_fit" if chosen["timing"] == "minimum_jerk"
+                       else "closing_margin"]
+        best = {"preclose_clearance": float("inf"), "closing_margin": chosen["closing_margin"]}
+        best["success_rate"] = success(timed)
+        record["grid_preclose"] = []
+        for clearance, margin in itertools.product(grid["preclose_clearance"], margins):
+            point = {"preclose_clearance": clearance, "closing_margin": margin,
+                     "success_rate": success(timed, preclose_clearance=clearance,
+                                             closing_margin=margin)}
+            record["grid_preclose"].append(point)
+            if point["success_rate"] > best["success_rate"]:
+                best = point
+        chosen.update({k: v for k, v in best.items() if k != "success_rate"})
     untimed = [m for m in ("hmm", "nearest") if m in runs]
     if untimed:  # 3. the fallback distance for the estimators without a time to arrive
         second = {d: float(np.mean([success(m, close_distance=d, timing="estimate")

@@ -48,7 +48,8 @@ class GraspController(LeafSystem):
     estimator's update in the same frame) takes one frame of the estimate and of
     the palm (the ``timing`` modes other than ``estimate`` time the closure from the
     palms of the last ``tau_window`` or ``fit_window`` frames, held in the discrete
-    state); it is also a forced discrete update.
+    state, as is the hand the commands have moved, the pre-close's efference copy);
+    it is also a forced discrete update.
     """
 
     def __init__(self, scene: Scene, params: core.GraspControllerParams | None = None,
@@ -94,16 +95,22 @@ class GraspController(LeafSystem):
         rows = value[2:2 + 3 * self._window].reshape(self._window, 3)
         filled = int(value[2 + 3 * self._window])  # palms seen so far, up to the window
         palms = tuple(tuple(float(x) for x in row) for row in rows[self._window - filled:])
-        return core.ControllerState(int(value[0]), int(value[1]), palms)
+        aperture, grip, pending, elapsed = value[3 + 3 * self._window:].tolist()
+        return core.ControllerState(int(value[0]), int(value[1]), palms,
+                                    hand.HandState(aperture, int(grip), int(pending), elapsed))
 
     def _state_vector(self, state: core.ControllerState) -> np.ndarray:
         """[shaped_item, closing_item, palms (window x 3, oldest first, NaN-padded in
-        front), number of palms held]."""
+        front), number of palms held, the hand's efference copy (aperture, grip, pending
+        grip, switch elapsed)]."""
         rows = np.full((self._window, 3), np.nan)
         if state.palms:
             rows[self._window - len(state.palms):] = state.palms
+        h = state.hand_state or self._plan.open_hand()
         return np.concatenate([[state.shaped_item, state.closing_item], rows.reshape(-1),
-                               [len(state.palms)]]).astype(float)
+                               [len(state.palms)],
+                               [h.aperture, h.grip, h.pending_grip, h.switch_elapsed]]
+                              ).astype(float)
 
     def _update(self, context, discrete_state):
         palm = np.full(3, np.nan)
@@ -118,11 +125,14 @@ class GraspController(LeafSystem):
             self._state_vector(state))
         return EventStatus.Succeeded()
 
+    def _commands(self, context) -> tuple[float, float]:
+        return core.commands(self.controller_state(context), self._plan, self._params)
+
     def _calc_grip(self, context, output):
-        output.SetAtIndex(0, core.commands(self.controller_state(context), self._plan)[0])
+        output.SetAtIndex(0, self._commands(context)[0])
 
     def _calc_aperture(self, context, output):
-        output.SetAtIndex(0, core.commands(self.controller_state(context), self._plan)[1])
+        output.SetAtIndex(0, self._commands(context)[1])
 
     def _calc_closing(self, context, output):
         output.SetAtIndex(0, float(self.controller_state(context).closing_item))

@@ -32,6 +32,23 @@ below. Per frame (:func:`controller_step`):
    (committed): the hand does not reopen on a later, noisier frame, and the grip
    stays (the hand could not switch pattern closed anyway).
 
+**Pre-close** (``preclose_clearance`` c, default 5 cm; ``.inf`` keeps the hand open until
+step 3, as before it existed): while pre-shaped and not yet due, the aperture command is the
+leading item's width plus c, once the hand's grip is that item's (a pattern switch runs on
+an open hand only, so the hand stays open until it is done). As a person's grip aperture
+scales with the object during the reach and closes on it only at the end (Jeannerod 1984,
+J Motor Behav 16:235–254; Smeets and Brenner 1999, Motor Control 3:237–271), the close of
+step 3 then travels c instead of the whole aperture, and its lead (the time the hand takes
+from its aperture now to the width) shrinks with it: the timing has to be right only over
+the reach's last tenths of a second. The controller knows where its hand is from its own
+commands (an efference copy: :func:`~intentsim.systems.prosthesis.prosthetic_hand_core.step`
+over the commands it held, in :attr:`ControllerState.hand_state`), so step 3's lead is always
+the predicted hand's ``time_to_reach`` from its current aperture (from the open hand:
+the static lead of the plan). c, the clearance over the object for the fingertips and the
+tracker's error, was chosen with the timing (``evaluate grasp --tune``, paper world,
+subjects 0–7): 5 cm, about the few centimetres by which a person's maximum grip
+aperture exceeds the object (Jeannerod 1984).
+
 **Timing** (``timing``): which time to arrive step 3 compares with the lead.
 
 - ``estimate``: the estimator's t_a, as above (the default before the kinematic
@@ -130,6 +147,9 @@ class GraspControllerParams:
     contact_distance: float = 0.05
     #: Frames of the palm the ``minimum_jerk`` timing is fitted over (>= 10).
     fit_window: int = 90
+    #: Pre-close: the aperture (m) over the leading item's width the hand closes to while
+    #: pre-shaped (> the closed tolerance; ``.inf``: stays open until it closes).
+    preclose_clearance: float = 0.05
 
     TIMINGS: ClassVar[tuple[str, ...]] = ("estimate", "kinematic", "fused", "minimum_jerk")
 
@@ -175,17 +195,23 @@ class GraspControllerParams:
             raise ValueError(f"tau_gain: must be > 0, got {self.tau_gain}")
         if not (math.isfinite(self.contact_distance) and self.contact_distance >= 0):
             raise ValueError(f"contact_distance: must be >= 0 m, got {self.contact_distance}")
+        if not self.preclose_clearance > CLOSED_TOLERANCE:  # .inf allowed: no pre-close
+            raise ValueError(f"preclose_clearance: must be > {CLOSED_TOLERANCE} m (the closed "
+                             f"tolerance; .inf: none), got {self.preclose_clearance}")
 
 
 @dataclasses.dataclass(frozen=True)
 class ControllerState:
-    """The item pre-shaped for (−1: none yet), the item closed on (−1: open) and the
+    """The item pre-shaped for (−1: none yet), the item closed on (−1: open), the
     palms of the last frames, oldest first (at most
-    :attr:`GraspControllerParams.history_frames`; NaN rows: dropouts)."""
+    :attr:`GraspControllerParams.history_frames`; NaN rows: dropouts), and the hand as the
+    controller's commands have moved it (the efference copy; None: the open hand it
+    starts with, as :meth:`GraspPlan.open_hand`)."""
 
     shaped_item: int = -1
     closing_item: int = -1
     palms: tuple = ()
+    hand_state: hand.HandState | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -200,6 +226,20 @@ class GraspPlan:
     leads: np.ndarray
     open_aperture: float
     period: float = 1.0 / 30.0
+    #: The hand (the controller's efference copy of it steps with these) and the closed
+    #: tolerance (m).
+    hand_params: hand.HandParams = dataclasses.field(default_factory=hand.HandParams)
+    tolerance: float = CLOSED_TOLERANCE
+
+    def open_hand(self) -> hand.HandState:
+        return hand.open_hand(self.hand_params)
+
+    def lead(self, item: int, predicted: hand.HandState | None) -> float:
+        """Seconds the hand takes to close on ``item`` from ``predicted`` (None: open)."""
+        if predicted is None or predicted.aperture == self.open_aperture:
+            return float(self.leads[item])
+        return hand.time_to_reach(predicted.aperture, float(self.widths[item]),
+                                  self.tolerance, self.hand_params)
 
     @classmethod
     def of(cls, scene: Scene, hand_params: hand.HandParams,
@@ -214,7 +254,8 @@ class GraspPlan:
         leads = np.array([hand.time_to_reach(hand_params.max_aperture, w, tolerance,
                                              hand_params) for w in widths])
         return cls(scene.item_grasp_indices, widths, np.asarray(scene.item_positions, float),
-                   leads, float(hand_params.max_aperture), float(period))
+                   leads, float(hand_params.max_aperture), float(period), hand_params,
+                   float(tolerance))
 
 
 def leading_item(probabilities, predicted_item, confidence: float) -> int:
@@ -329,9 +370,11 @@ def kinematic_time_to_arrive(item: int, time_to_arrive: float, palms, plan: Gras
 
 
 def is_due(item: int, time_to_arrive: float, palm, plan: GraspPlan,
-           params: GraspControllerParams, palms=()) -> bool:
+           params: GraspControllerParams, palms=(), predicted: hand.HandState | None = None
+           ) -> bool:
     """Whether the hand must start closing on ``item`` now (see the module); ``palms``:
-    the recent palms, the current one last (the kinematic timings). The gate and the
+    the recent palms, the current one last (the kinematic timings); ``predicted``: the
+    hand now (None: open), whose aperture sets the lead. The gate and the
     fallback measure the latest finite palm of ``palms`` (``palm`` without them): a
     dropout does not move the hand away; with no finite palm there is no distance,
     which fails the gate (unless there is none, ``.inf``) and the fallback."""
@@ -347,9 +390,9 @@ def is_due(item: int, time_to_arrive: float, palm, plan: GraspPlan,
         if distance <= params.close_distance and params.timing != "minimum_jerk":
             return True  # at the object: a hand at rest there has no finite tau
         timed = kinematic_time_to_arrive(item, time_to_arrive, palms, plan, params)
-        return timed <= plan.leads[item] + params.closing_margin  # NaN: False
+        return timed <= plan.lead(item, predicted) + params.closing_margin  # NaN: False
     if time_to_arrive >= 0:
-        return time_to_arrive <= plan.leads[item] + params.closing_margin
+        return time_to_arrive <= plan.lead(item, predicted) + params.closing_margin
     return distance <= params.close_distance
 
 
@@ -359,18 +402,29 @@ def controller_step(state: ControllerState, probabilities, predicted_item,
     """The controller's state after one frame of the estimate."""
     if state.closing_item >= 0:
         return state  # committed
+    # The hand now: where the commands held since the last frame have moved it.
+    predicted = hand.step(state.hand_state or plan.open_hand(),
+                          *commands(state, plan, params), plan.period, plan.hand_params)
     palm = tuple(float(x) for x in np.asarray(palm, dtype=float).reshape(3))
     palms = (state.palms + (palm,))[-params.history_frames:]
     item = leading_item(probabilities, predicted_item, params.confidence)
     if item < 0:
-        return dataclasses.replace(state, palms=palms)  # hold
-    due = is_due(item, float(time_to_arrive), palm, plan, params, palms)
-    return ControllerState(shaped_item=item, closing_item=item if due else -1, palms=palms)
+        return dataclasses.replace(state, palms=palms, hand_state=predicted)  # hold
+    due = is_due(item, float(time_to_arrive), palm, plan, params, palms, predicted)
+    return ControllerState(shaped_item=item, closing_item=item if due else -1, palms=palms,
+                           hand_state=predicted)
 
 
-def commands(state: ControllerState, plan: GraspPlan) -> tuple[float, float]:
+def commands(state: ControllerState, plan: GraspPlan,
+             params: GraspControllerParams) -> tuple[float, float]:
     """(grip command, aperture command) of a controller state."""
-    grip = float(plan.grasps[state.shaped_item]) if state.shaped_item >= 0 else -1.0
+    shaped = state.shaped_item
+    grip = float(plan.grasps[shaped]) if shaped >= 0 else -1.0
     if state.closing_item >= 0:
         return grip, float(plan.widths[state.closing_item])
+    if (shaped >= 0 and math.isfinite(params.preclose_clearance)
+            and state.hand_state is not None and state.hand_state.grip == plan.grasps[shaped]
+            and not state.hand_state.switching):
+        return grip, min(plan.open_aperture, float(plan.widths[shaped])
+                         + params.preclose_clearance)
     return grip, plan.open_aperture
