@@ -371,3 +371,32 @@ def test_minimum_jerk_fit_of_any_palms_is_nan_or_a_time_within_bounds(palms):
     value = core.minimum_jerk_time_to_arrive(np.array(palms, dtype=float).reshape(-1, 3),
                                              [0.0, 0.0, 0.0], 1 / 30)
     assert math.isnan(value) or 0.0 <= value <= 10.0
+
+
+def test_a_close_committed_on_a_preclosed_hand_of_another_grip_reopens_switches_closes():
+    # pre-closed on the card (lateral), then the cup (power) is due at once: the hand must
+    # reopen to the switch's aperture, switch, and close on the cup (not stall half open)
+    params = dataclasses.replace(PARAMS, preclose_clearance=0.05)
+    stream = [([0.05, 0.95], 1, 5.0, FAR)] * 45 + [([0.95, 0.05], 0, 0.1, FAR)] * 60
+    state, held, real = core.ControllerState(), (-1.0, 0.1), hand.open_hand(HAND)
+    committed = None
+    for i, (p, k, tta, palm) in enumerate(stream):
+        state = core.controller_step(state, p, [k], tta, palm, PLAN, params)
+        real = hand.step(real, *held, PLAN.period, HAND)
+        held = core.commands(state, PLAN, params)
+        assert state.hand_state == real  # the copy follows the hand after the commit too
+        if committed is None and state.closing_item == 0:
+            committed = i
+            assert real.aperture < HAND.switch_min_aperture  # committed while pre-closed
+    assert committed is not None
+    assert real.grip == 0 and real.aperture == pytest.approx(0.07, abs=core.CLOSED_TOLERANCE)
+
+
+def test_the_lead_of_a_preclosed_hand_of_another_grip_counts_the_reopening_and_switch():
+    preclosed = hand.HandState(aperture=0.06, grip=2)  # lateral, pre-closed on the card
+    lead = PLAN.lead(0, preclosed)  # the cup: power
+    reopen = hand.time_to_reach(0.06, 0.1, 0.1 - HAND.switch_min_aperture, HAND)
+    close = hand.time_to_reach(HAND.switch_min_aperture, 0.07, core.CLOSED_TOLERANCE, HAND)
+    assert lead == pytest.approx(reopen + HAND.switch_time + close)
+    assert PLAN.lead(1, preclosed) == pytest.approx(
+        hand.time_to_reach(0.06, 0.01, core.CLOSED_TOLERANCE, HAND))

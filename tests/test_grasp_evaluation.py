@@ -130,17 +130,32 @@ def test_kinematic_replay_is_the_diagram_and_tune_chooses_a_timing(tiny):
         0.6]
     assert grasp.format_timing_choice(tuning)[0].startswith("  timing estimate")
     # then the pre-close: every clearance at every margin of the chosen timing's grid
-    margins = grid["closing_margin_fit" if tuning["chosen"]["timing"] == "minimum_jerk"
-                   else "closing_margin"]
+    margins = {"estimate": (0.0,), "kinematic": (0.0,), "fused": (0.0,),
+               "minimum_jerk": (0.0, 0.1, 0.2)}[tuning["chosen"]["timing"]]
     assert len(tuning["grid_preclose"]) == len(grid["preclose_clearance"]) * len(margins)
+    assert {p["closing_margin"] for p in tuning["grid_preclose"]} == set(margins)
     chosen = tuning["chosen"]["preclose_clearance"]
     assert chosen == np.inf or chosen in grid["preclose_clearance"]
 
 
 def test_preclose_replay_is_the_diagram(tiny):
-    scenario = ps.ProsthesisScenario(controller=ps.GraspController(preclose_clearance=0.03))
+    clearance = 0.015
+    scenario = ps.ProsthesisScenario(controller=ps.GraspController(
+        preclose_clearance=clearance))
     run = assert_replay_is_the_diagram(grasp.method_scenario("pf", scenario), tiny, 0)
-    assert (run["aperture"] < 0.1).any()  # the hand pre-closed or closed
+    width = tiny.scene.item_widths[int(tiny.label[0])]
+    assert width + clearance < 0.1
+    # the hand rests pre-closed at width + clearance before it closes on the width
+    plateau = np.isclose(run["aperture"], width + clearance, atol=1e-4)
+    closed = np.flatnonzero(run["aperture"] <= width + 0.005)
+    assert plateau.any() and closed.size and np.flatnonzero(plateau)[0] < closed[0]
+
+
+def test_tune_without_a_timed_method_keeps_the_configured_preclose(tiny):
+    run = assert_replay_is_the_diagram(grasp.method_scenario("heading", KINEMATIC), tiny, 0)
+    tuning = grasp.tune({"nearest": [run]}, tiny, KINEMATIC, subjects=(0,))
+    assert "grid_preclose" not in tuning
+    assert tuning["chosen"]["preclose_clearance"] == KINEMATIC.controller.preclose_clearance
 
 
 def test_minimum_jerk_replay_is_the_diagram_through_dropouts(tiny):

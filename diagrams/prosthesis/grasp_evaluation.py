@@ -64,7 +64,11 @@ subjects 8–9; one controller serves every estimator (no per-estimator values):
    grid of ``fit_window`` x ``closing_margin`` (``closing_margin_fit``); a mode
    replaces ``estimate`` only if it is strictly better on the PF's training
    success (ties: the first on the grid, ``estimate`` first); then, at the chosen
-   timing, ``confidence`` again (the same grid, ties to the higher);
+   timing, ``confidence`` again (the same grid, ties to the higher); steps 1–2c
+   run with an open hand (``preclose_clearance`` ``.inf``), then **the pre-close**:
+   ``preclose_clearance`` x ``closing_margin`` (the chosen timing's margin grid) on
+   the PF's training success, replacing the open hand only if strictly better (ties:
+   the first on the grid);
 3. ``close_distance`` (the estimators without a time to arrive use it; the
    kinematic timings as a backstop): the best mean training success of the HMM
    and the nearest-item baseline with ``timing: estimate``.
@@ -77,35 +81,40 @@ minimum_jerk`` with ``fit_window`` 90 and ``closing_margin`` 0.15 s (PF training
 success 0.92; 0.90 at 0.2, 0.87 at 0.1, 0.87 at the best margin with a 45-frame
 window; the best ``kinematic`` and ``fused`` points 0.61, ``estimate`` 0.38), then
 ``confidence`` 0.5 at that timing (0.93; 0.4 ties and loses to the higher, 0.92 at
-0.6, 0.66 at 0.7), ``close_distance`` 0.06 m (mean HMM and nearest training
-success 0.38 with ``timing: estimate``). The positive margin absorbs the tracker's
+0.6, 0.66 at 0.7), then ``preclose_clearance`` 0.05 m at the same margin 0.15 s (PF
+training success 0.930 → 0.969; 0.06 m 0.961, 0.02–0.04 m 0.906–0.914, 0.05 m at 0.1 s
+0.961; replayed over the PF's logged estimates after a committed close on a pre-closed
+hand of another grip was made to reopen it for the switch), ``close_distance`` 0.06 m
+(mean HMM and nearest training success 0.43 with ``timing: estimate``, pre-closed, before
+that fix; 0.38 with the open hand). The positive margin absorbs the tracker's
 66 ms latency and the fit's lateness on a noisy tail. The ``tau_*`` and
 ``contact_distance`` defaults are those chosen when ``kinematic`` was the default
 (on the prefiltered palm, before the controller read the tracker's).
 
 **Measured** (``intentsim evaluate grasp`` on the default datasets, the defaults;
-success on all subjects, held-out subjects 8–9 in brackets). Paper world: PF 0.93
-(0.91), pf3d 0.92 (0.94), HMM 0.70 (0.69), heading 0.91 (0.94), nearest 0.84 (0.81),
-oracle 1.00 (1.00). **The issue's target (PF >= 90 % of the oracle) is met**: 0.93 /
-1.00 (training 0.93, held-out 0.91), median closing error +0.007 s. But one timing
+success on all subjects, held-out subjects 8–9 in brackets). Paper world: PF 0.944
+(0.875), pf3d 0.963 (1.000), HMM 0.706 (0.688), goal filter 0.981 (1.000), heading
+0.950 (1.000), nearest 0.881 (0.875), oracle 1.00 (1.00). **The issue's target (PF >=
+90 % of the oracle) is met**: 0.944, median closing error −0.004 s. But one timing
 serves every estimator, and on the paper world every estimator but the HMM picks the
-right grip (the HMM has the wrong one at contact on 14 % of reaches, and 25 never
-close), so success is mostly the fit's: **the PF does not beat the heading baseline**
-(0.93 vs 0.91 overall, 0.91 vs 0.94 held out: a tie on 32 held-out reaches). Of the
-PF's 12 misses, 6 follow a grip switch (a confident early guess at a neighbour
-pre-shaped its grip; the 0.5 s pattern switch then delays the close past the window),
-5 are late and 1 early with the right grip from the start. Timed by its own t_a
-(``timing: estimate, closing_margin: 0``) the PF gets 0.36: its t_a runs short by
-0.3–0.5 s in the reach's last second. Before the minimum-jerk fit (``kinematic``,
-prefiltered palm) the table read PF 0.74, pf3d 0.36, HMM 0.29, heading 0.73, nearest
-0.41.
-Surround world (not tuned on): pf3d 0.65 (0.61), HMM 0.18 (0.06), heading 0.63
-(0.61), nearest 0.44 (0.44), oracle 0.99 (0.97); the PF needs Γ (n/a). Its reaches
-are faster and asymmetric (the speed peaks at 0.45 of the reach), which the symmetric
-minimum-jerk model does not fit as well, and the 12 cm gate (chosen on the paper
-world) starts the close late for the thin phone on fast reaches (gated at 0.12 m
-the oracle got 0.83 there). The gate and the timing were not re-chosen there (that
-would tune on the reported world).
+right grip at contact (the PF misses it on one reach, the HMM on 19 %; 35 HMM reaches
+never close), so success is mostly the fit's: **the PF does not beat the heading
+baseline** (0.944 vs 0.950 overall, 0.875 vs 1.000 on 32 held-out reaches). Timed by
+its own t_a (``timing: estimate, closing_margin: 0``, open hand) the PF gets 0.36: its
+t_a runs short by 0.3–0.5 s in the reach's last second. With the hand kept open until it
+closes (``preclose_clearance: .inf``, before the pre-close) the table read PF 0.93
+(0.91), pf3d 0.92 (0.94), HMM 0.70 (0.69), goal filter 0.93 (0.94), heading 0.91 (0.94),
+nearest 0.84 (0.81); before the minimum-jerk fit (``kinematic``, prefiltered palm) PF
+0.74, pf3d 0.36, HMM 0.29, heading 0.73, nearest 0.41.
+Surround world (not tuned on): pf3d 0.672 (0.639), HMM 0.178 (0.056), goal filter 0.717
+(0.722), heading 0.656 (0.611), nearest 0.472 (0.444), oracle 0.989 (0.972); the PF
+needs Γ (n/a); open-handed it read pf3d 0.66, goal filter 0.68, heading 0.63, nearest
+0.44. Its reaches are faster and asymmetric (the speed peaks at 0.45 of the reach). Of
+the goal filter's 41 misses on subjects 0–7, 23 are late, 17 on the 9 mm phone (confident
+0.1–0.4 s into the reach, then the 0.5 s pattern switch and 0.73 s of closing from the
+open hand: more than a fast reach has left), and 18 early (the 0.15 s margin chosen on the
+paper world's slower reaches). The gate, the timing and the pre-close were not re-chosen
+there (that would tune on the reported world).
 """
 
 from __future__ import annotations
@@ -149,6 +158,9 @@ TUNING_GRID = {"confidence": (0.4, 0.5, 0.6, 0.7, 0.8, 0.9),
                "fit_window": (45, 90),
                "closing_margin_fit": (0.0, 0.05, 0.1, 0.15, 0.2, 0.25),
                "preclose_clearance": (0.02, 0.03, 0.04, 0.05, 0.06)}
+#: The margin axis of TUNING_GRID each timing mode is tuned on (the pre-close's too).
+PRECLOSE_MARGINS = {"estimate": "closing_margin", "kinematic": "closing_margin_kinematic",
+                    "fused": "closing_margin_kinematic", "minimum_jerk": "closing_margin_fit"}
 
 
 def parse_methods(value) -> list[str]:
@@ -334,7 +346,9 @@ def tune(runs: dict[str, list[dict]], dataset: ReachDataset, scenario: ps.Prosth
     plan = controller_core.GraspPlan.of(dataset.scene, hand_params, period=period)
     chosen = {f.name: getattr(config, f.name)
               for f in dataclasses.fields(controller_core.GraspControllerParams)}
-    chosen["preclose_clearance"] = float("inf")  # steps 1-2c choose for an open hand
+    timed = "pf" if "pf" in runs else "pf3d"
+    if timed in runs:  # steps 1-2c choose for an open hand; 2d the pre-close
+        chosen["preclose_clearance"] = float("inf")
 
     def success(name, **changes):
         params = controller_core.GraspControllerParams(**{**chosen, **changes})
@@ -358,7 +372,6 @@ def tune(runs: dict[str, list[dict]], dataset: ReachDataset, scenario: ps.Prosth
         record["oracle_ungated"] = ungated
         record["grid_gate_oracle"] = [{"approach_distance": d, "success_rate": v}
                                       for d, v in gates.items()]
-    timed = "pf" if "pf" in runs else "pf3d"
     if timed in runs:  # 2. confidence and margin for the PF
         first = {(c, m): success(timed, confidence=c, closing_margin=m, timing="estimate")
                  for c, m in itertools.product(grid["confidence"], grid["closing_margin"])}
@@ -392,8 +405,7 @@ def tune(runs: dict[str, list[dict]], dataset: ReachDataset, scenario: ps.Prosth
                                          for c, v in again.items()]
         # 2d. the pre-close: clearance x margin at that timing and confidence; it
         # replaces the open hand only if strictly better (ties: the first on the grid)
-        margins = grid["closing_margin_fit" if chosen["timing"] == "minimum_jerk"
-                       else "closing_margin"]
+        margins = grid[PRECLOSE_MARGINS[chosen["timing"]]]
         best = {"preclose_clearance": float("inf"), "closing_margin": chosen["closing_margin"]}
         best["success_rate"] = success(timed)
         record["grid_preclose"] = []

@@ -235,11 +235,20 @@ class GraspPlan:
         return hand.open_hand(self.hand_params)
 
     def lead(self, item: int, predicted: hand.HandState | None) -> float:
-        """Seconds the hand takes to close on ``item`` from ``predicted`` (None: open)."""
+        """Seconds the hand takes to close on ``item`` from ``predicted`` (None: open).
+        A pre-closed hand whose grip is not the item's must first reopen to the switch's
+        aperture and switch: those times are added (the open hand's lead is the plan's
+        static one, as before the pre-close)."""
         if predicted is None or predicted.aperture == self.open_aperture:
             return float(self.leads[item])
-        return hand.time_to_reach(predicted.aperture, float(self.widths[item]),
-                                  self.tolerance, self.hand_params)
+        h, width = self.hand_params, float(self.widths[item])
+        if predicted.grip == self.grasps[item] and not predicted.switching:
+            return hand.time_to_reach(predicted.aperture, width, self.tolerance, h)
+        reopen = max(self.open_aperture - h.switch_min_aperture, 1e-9)
+        elapsed = predicted.switch_elapsed if predicted.pending_grip == self.grasps[item] else 0.0
+        return (hand.time_to_reach(predicted.aperture, self.open_aperture, reopen, h)
+                + max(h.switch_time - elapsed, 0.0)
+                + hand.time_to_reach(h.switch_min_aperture, width, self.tolerance, h))
 
     @classmethod
     def of(cls, scene: Scene, hand_params: hand.HandParams,
@@ -400,11 +409,11 @@ def controller_step(state: ControllerState, probabilities, predicted_item,
                     time_to_arrive: float, palm, plan: GraspPlan,
                     params: GraspControllerParams) -> ControllerState:
     """The controller's state after one frame of the estimate."""
-    if state.closing_item >= 0:
-        return state  # committed
     # The hand now: where the commands held since the last frame have moved it.
     predicted = hand.step(state.hand_state or plan.open_hand(),
                           *commands(state, plan, params), plan.period, plan.hand_params)
+    if state.closing_item >= 0:  # committed: only the hand moves on
+        return dataclasses.replace(state, hand_state=predicted)
     palm = tuple(float(x) for x in np.asarray(palm, dtype=float).reshape(3))
     palms = (state.palms + (palm,))[-params.history_frames:]
     item = leading_item(probabilities, predicted_item, params.confidence)
@@ -418,13 +427,17 @@ def controller_step(state: ControllerState, probabilities, predicted_item,
 def commands(state: ControllerState, plan: GraspPlan,
              params: GraspControllerParams) -> tuple[float, float]:
     """(grip command, aperture command) of a controller state."""
-    shaped = state.shaped_item
+    shaped, h = state.shaped_item, state.hand_state
     grip = float(plan.grasps[shaped]) if shaped >= 0 else -1.0
-    if state.closing_item >= 0:
-        return grip, float(plan.widths[state.closing_item])
-    if (shaped >= 0 and math.isfinite(params.preclose_clearance)
-            and state.hand_state is not None and state.hand_state.grip == plan.grasps[shaped]
-            and not state.hand_state.switching):
+    # The hand has the shaped item's grip (a switch runs only on an open hand, so until
+    # it has, a pre-closed hand reopens first, and a committed one to the switch's aperture).
+    gripped = shaped >= 0 and h is not None and h.grip == plan.grasps[shaped] and not (
+        h.switching)
+    if state.closing_item >= 0:  # the width, once the hand is open enough to switch
+        if gripped or h is None or h.aperture >= plan.hand_params.switch_min_aperture:
+            return grip, float(plan.widths[state.closing_item])
+        return grip, plan.open_aperture
+    if gripped and math.isfinite(params.preclose_clearance):
         return grip, min(plan.open_aperture, float(plan.widths[shaped])
                          + params.preclose_clearance)
     return grip, plan.open_aperture
