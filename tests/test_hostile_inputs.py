@@ -111,6 +111,7 @@ def files(tmp_path_factory):
                             "normal: [0, 0, 0]}\nregion_radius: 0.05\n",
         "scene_malformed.yaml": "items: [\n",
         "bad_timing.yaml": "controller: !GraspController {timing: psychic}\n",
+        "clearance_cm.yaml": "controller: !GraspController {preclose_clearance: 5}\n",
     }.items():
         text(name, content)
     text("nonutf8.yaml", b"seed: 1 \xff\n", "wb")
@@ -325,6 +326,9 @@ def _cases():
         ("grasp:timing", lambda f: ["evaluate", "grasp", "--dataset", str(f["good.npz"]),
                                     "--config", str(f["bad_timing.yaml"])],
          "controller.timing"),
+        ("grasp:clearance-in-cm", lambda f: ["evaluate", "grasp", "--dataset", str(f["good.npz"]),
+                                             "--config", str(f["clearance_cm.yaml"])],
+         "metres, not centimetres?"),
     ]
 
     def imported(name, *extra, scene="prosthesis_scene.yaml", out="imp.npz"):

@@ -291,6 +291,12 @@ class ProsthesisScenario:
                     params.validate()
                 except ValueError as e:
                     raise ValueError(f"{prefix}.{e}") from None
+            clearance, opens = self.controller.preclose_clearance, self.controller.hand.max_aperture
+            if math.isfinite(clearance) and clearance >= opens:  # a unit slip looks like a hand
+                raise ValueError(  # that never pre-closes
+                    f"controller.preclose_clearance: {clearance:g} m is as much as the hand "
+                    f"opens (hand.max_aperture {opens:g} m), so it would never pre-close: "
+                    "metres, not centimetres? (.inf: no pre-close)")
 
 
 def load_prosthesis_scenario(path: str | Path | None = None,
