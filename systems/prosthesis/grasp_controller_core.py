@@ -42,9 +42,13 @@ step 3 then travels c instead of the whole aperture, and its lead (the time the 
 from its aperture now to the width) shrinks with it: the timing has to be right only over
 the reach's last tenths of a second. The controller knows where its hand is from its own
 commands (an efference copy: :func:`~intentsim.systems.prosthesis.prosthetic_hand_core.step`
-over the commands it held, in :attr:`ControllerState.hand_state`), so step 3's lead is always
-the predicted hand's ``time_to_reach`` from its current aperture (from the open hand:
-the static lead of the plan). c, the clearance over the object for the fingertips and the
+over the commands it held, in :attr:`ControllerState.hand_state`, stepped on after a
+commit too), so step 3's lead is the predicted hand's ``time_to_reach`` from its current
+aperture (from the open hand: the static lead of the plan), plus, for a pre-closed hand
+whose grip is not the item's, the reopening to the switch's aperture and the switch
+(:meth:`GraspPlan.lead`). A close committed on such a hand commands it open until it can
+switch (the one reopening a committed hand makes; it would otherwise stall half open,
+the switch never running). c, the clearance over the object for the fingertips and the
 tracker's error, was chosen with the timing (``evaluate grasp --tune``, paper world,
 subjects 0–7): 5 cm, about the few centimetres by which a person's maximum grip
 aperture exceeds the object (Jeannerod 1984).
