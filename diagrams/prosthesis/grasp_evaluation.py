@@ -83,23 +83,22 @@ window; the best ``kinematic`` and ``fused`` points 0.61, ``estimate`` 0.38), th
 ``confidence`` 0.5 at that timing (0.93; 0.4 ties and loses to the higher, 0.92 at
 0.6, 0.66 at 0.7), then ``preclose_clearance`` 0.05 m at the same margin 0.15 s (PF
 training success 0.930 → 0.969; 0.06 m 0.961, 0.02–0.04 m 0.906–0.914, 0.05 m at 0.1 s
-0.961; replayed over the PF's logged estimates after a committed close on a pre-closed
-hand of another grip was made to reopen it for the switch), ``close_distance`` 0.06 m
-(mean HMM and nearest training success 0.43 with ``timing: estimate``, pre-closed, before
-that fix; 0.38 with the open hand). The positive margin absorbs the tracker's
+0.961), ``close_distance`` 0.06 m (mean HMM and nearest training success 0.43 with
+``timing: estimate``, pre-closed; 0.38 with the open hand). The positive margin absorbs the tracker's
 66 ms latency and the fit's lateness on a noisy tail. The ``tau_*`` and
 ``contact_distance`` defaults are those chosen when ``kinematic`` was the default
 (on the prefiltered palm, before the controller read the tracker's).
 
 **Measured** (``intentsim evaluate grasp`` on the default datasets, the defaults;
-success on all subjects, held-out subjects 8–9 in brackets). Paper world: PF 0.944
-(0.875), pf3d 0.963 (1.000), HMM 0.706 (0.688), goal filter 0.981 (1.000), heading
-0.950 (1.000), nearest 0.881 (0.875), oracle 1.00 (1.00). **The issue's target (PF >=
-90 % of the oracle) is met**: 0.944, median closing error −0.004 s. But one timing
+success on all subjects, held-out subjects 8–9 in brackets). Paper world: PF 0.956
+(0.906), pf3d 0.963 (1.000), HMM 0.713 (0.688), goal filter 0.981 (1.000), heading
+0.938 (0.969), nearest 0.887 (0.875), oracle 1.00 (1.00). **The issue's target (PF >=
+90 % of the oracle) is met**: 0.956, median closing error −0.004 s. But one timing
 serves every estimator, and on the paper world every estimator but the HMM picks the
-right grip at contact (the PF misses it on one reach, the HMM on 19 %; 35 HMM reaches
+right grip at contact (the PF misses it on one reach, the HMM on 19 %; 33 HMM reaches
 never close), so success is mostly the fit's: **the PF does not beat the heading
-baseline** (0.944 vs 0.950 overall, 0.875 vs 1.000 on 32 held-out reaches). Timed by
+baseline on the held-out subjects** (0.956 vs 0.938 overall, 0.906 vs 0.969 on 32
+held-out reaches). Timed by
 its own t_a (``timing: estimate, closing_margin: 0``, open hand) the PF gets 0.36: its
 t_a runs short by 0.3–0.5 s in the reach's last second. With the hand kept open until it
 closes (``preclose_clearance: .inf``, before the pre-close) the table read PF 0.93
