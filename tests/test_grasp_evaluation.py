@@ -118,19 +118,19 @@ def test_kinematic_replay_is_the_diagram_and_tune_chooses_a_timing(tiny):
     run = assert_replay_is_the_diagram(grasp.method_scenario("pf", KINEMATIC), tiny, 1)
     grid = {**grasp.TUNING_GRID, "confidence": (0.6,), "closing_margin": (0.0,),
             "tau_gain": (1.0, 2.5), "contact_distance": (0.04,), "tau_window": (6,),
-            "closing_margin_kinematic": (0.0,), "fit_window": (45,),
+            "closing_margin_kinematic": (0.0, 0.05), "fit_window": (45,),
             "closing_margin_fit": (0.0, 0.1, 0.2)}
     tuning = grasp.tune({"pf": [run]}, tiny, KINEMATIC, grid=grid, subjects=(0,))
     assert tuning["chosen"]["timing"] in controller_core.GraspControllerParams.TIMINGS
-    # kinematic and fused at two gains each, minimum jerk at three margins
-    assert len(tuning["grid_kinematic"]) == 2 * 2 + 3
+    # kinematic and fused at two gains and two margins each, minimum jerk at three margins
+    assert len(tuning["grid_kinematic"]) == 2 * 2 * 2 + 3
     # the confidence is chosen again at a timing other than the estimate's
     assert ("grid_confidence" in tuning) == (tuning["chosen"]["timing"] != "estimate")
     assert [p["confidence"] for p in tuning.get("grid_confidence", [{"confidence": 0.6}])] == [
         0.6]
     assert grasp.format_timing_choice(tuning)[0].startswith("  timing estimate")
     # then the pre-close: every clearance at every margin of the chosen timing's grid
-    margins = {"estimate": (0.0,), "kinematic": (0.0,), "fused": (0.0,),
+    margins = {"estimate": (0.0,), "kinematic": (0.0, 0.05), "fused": (0.0, 0.05),
                "minimum_jerk": (0.0, 0.1, 0.2)}[tuning["chosen"]["timing"]]
     assert len(tuning["grid_preclose"]) == len(grid["preclose_clearance"]) * len(margins)
     assert {p["closing_margin"] for p in tuning["grid_preclose"]} == set(margins)
