@@ -84,8 +84,8 @@ window; the best ``kinematic`` and ``fused`` points 0.61, ``estimate`` 0.38), th
 0.6, 0.66 at 0.7), then ``preclose_clearance`` 0.05 m at the same margin 0.15 s (PF
 training success 0.930 → 0.969; 0.06 m 0.961, 0.02–0.04 m 0.906–0.914, 0.05 m at 0.1 s
 0.961), ``close_distance`` 0.06 m (mean HMM and nearest training success 0.43 with
-``timing: estimate``, pre-closed; 0.38 with the open hand). The positive margin absorbs the tracker's
-66 ms latency and the fit's lateness on a noisy tail. The ``tau_*`` and
+``timing: estimate``, pre-closed; 0.38 with the open hand). The positive margin absorbs
+the tracker's 66 ms latency and the fit's lateness on a noisy tail. The ``tau_*`` and
 ``contact_distance`` defaults are those chosen when ``kinematic`` was the default
 (on the prefiltered palm, before the controller read the tracker's).
 
