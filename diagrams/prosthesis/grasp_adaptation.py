@@ -46,27 +46,27 @@ reaches before n the adapted hand learnt from, with the same labels: the same da
 without the prior.
 
 **Measured** (the goal filter, held-out subjects 8-9 with 60 reaches each, 5 orders, τ
-chosen on ``--dataset``; success after 0 / 5 / 10 / 20 / 40 reaches, adapted = frozen
-at every checkpoint): surround (``--dataset SA.npz --test SLB.npz``, warm-up 5, τ 1)
-0.60 / 0.80 / 0.60 / 0.60 / 1.00, user-only – / 0.60 / 0.60 / 0.50 / 1.00; paper world
-(``DA.npz``, ``DLB.npz``, warm-up 25, τ 10) 1.00 / 1.00 / 1.00 / 0.90 / 1.00, user-only
-– / 0.90 / 1.00 / 0.90 / 1.00. Over every position the adapted and frozen hands' success
-is the same to the third decimal (surround 0.68-0.74 per window, paper world 0.88-0.95);
-with 20 % wrong labels (τ 30 both) adapted stays at frozen (surround +0.020 over the first
-5 positions, +0.000 after) and the user-only model falls (surround 0.30 after 10, paper
-world 0.50). Why adaptation cannot pay here: the frozen hand already has the right grip at
-contact on every checkpoint reach and never closes on a wrong item; its failures are
-timing (early / late), which the minimum-jerk fit of the palm sets, not the model. The
-adapted goal filter's predictions do change (surround, recorded order, τ 1: on some frame
-of 35 of the 120 reaches) but never the item the hand closes on, and its closing time on
-5. The O(5) HMM is the same (adapted within ±0.010 of frozen on every window, surround and
-paper world). The paper's layout-bound O(4) bank (``--estimator hmm --model
-prosthesis_hmm.npz``, paper world, warm-up 25, τ 30) does gain in the loop: success after
-0 / 5 / 10 / 20 / 40 adapted 0.80 / 1.00 / 0.90 / 0.90 / 1.00, frozen 0.80 / 0.70 / 0.50 /
-0.80 / 0.70, user-only – / 0.00 / 1.00 / 0.80 / 1.00; +0.04, +0.12, +0.17, +0.19, +0.22
-over frozen on the windows 0-4, 5-9, 10-19, 20-39, 40-59 (its frozen grip is wrong at
-contact on up to half the reaches; adapting fixes the grip). Each checkpoint cell averages
-10 reaches (2 subjects x 5 orders).
+chosen on ``--dataset``, the controller's defaults with the pre-close; success after 0 / 5
+/ 10 / 20 / 40 reaches, adapted = frozen at every checkpoint): surround (``--dataset
+SA.npz --test SLB.npz``, warm-up 5, τ 1) 0.60 / 0.80 / 0.60 / 0.70 / 1.00, user-only – /
+0.60 / 0.60 / 0.60 / 1.00; paper world (``DA.npz``, ``DLB.npz``, warm-up 25, τ 10) 1.00 /
+1.00 / 1.00 / 0.90 / 1.00, user-only – / 0.90 / 0.90 / 0.90 / 1.00. Over every position
+the adapted and frozen hands' success is the same within one reach's score (surround
+0.69-0.78 per window, adapted 0.005 below frozen on the windows 20-39 and 40-59; paper
+world 0.96-0.99, equal). Why adaptation cannot pay here: the frozen hand already has the
+right grip at contact on every checkpoint reach and never closes on a wrong item; its
+failures are timing (early / late), which the minimum-jerk fit of the palm sets, not the
+model. The paper's layout-bound O(4) bank (``--estimator hmm --model prosthesis_hmm.npz``,
+paper world, warm-up 25, τ 30) does gain in the loop: success after 0 / 5 / 10 / 20 / 40
+adapted 0.80 / 0.90 / 0.70 / 0.90 / 0.90, frozen 0.80 / 0.70 / 0.50 / 0.80 / 0.70,
+user-only – / 0.00 / 1.00 / 0.90 / 1.00; +0.06, +0.10, +0.11, +0.23, +0.24 over frozen on
+the windows 0-4, 5-9, 10-19, 20-39, 40-59 (its frozen grip is wrong at contact on up to
+half the reaches; adapting fixes the grip). Each checkpoint cell averages 10 reaches (2
+subjects x 5 orders). Before the pre-close (the hand open until it closed) the goal filter's
+windows read surround 0.68-0.74 and paper world 0.88-0.95, adapted = frozen, and the O(4)
+bank gained +0.04 to +0.22; the runs with 20 % wrong labels (adapted at frozen, the
+user-only model falling to 0.30 after 10 reaches on surround and 0.50 on the paper world)
+and the O(5) HMM's (adapted within ±0.010 of frozen) are from then and were not rerun.
 """
 
 from __future__ import annotations
