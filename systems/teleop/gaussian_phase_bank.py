@@ -49,7 +49,7 @@ from intentsim.systems.shared.hmm_bank import HmmBank, load_bank, save_bank
 from intentsim.systems.shared.hmm_forward import GaussianEmissions, HmmParameters
 from intentsim.systems.shared.system_contexts import check_integer, check_positive
 from intentsim.systems.teleop.operator_planning import PHASE_NAMES
-from intentsim.systems.teleop.phase_hmm_bank import choose_window
+from intentsim.systems.teleop.phase_hmm_bank import check_windows, choose_window
 
 #: Index of the position among the sensor channels (measured from the newest block).
 POSITION = 0
@@ -68,15 +68,6 @@ MAX_WINDOW_SECONDS = 60.0
 def check_block(block) -> int:
     """``block`` as an int, if it is an integer >= 1 (ValueError otherwise)."""
     return check_integer(block, "block", 1)
-
-
-def check_windows(windows) -> tuple[int, ...]:
-    """``windows`` as a tuple of ints >= 1, not empty (ValueError otherwise)."""
-    values = tuple(windows) if np.iterable(windows) else ()
-    if not values or not all(isinstance(w, (int, np.integer)) and not isinstance(w, bool)
-                             and w >= 1 for w in values):
-        raise ValueError(f"windows must be block counts >= 1, got {windows!r}")
-    return tuple(int(w) for w in values)
 
 
 def block_means(samples, block: int) -> np.ndarray:
@@ -253,7 +244,7 @@ def window_decisions(pair: GaussianPhasePair, blocks, windows
     per decision the deciding window's two log-likelihoods and its length (in blocks).
     """
     blocks = np.asarray(blocks, dtype=float)
-    windows = check_windows(windows)
+    windows = check_windows(windows, "block counts")
     if blocks.ndim != 3 or blocks.shape[1] < 1:
         raise ValueError(f"blocks must be (E, L >= 1, D), got shape {blocks.shape}")
     z = pair.scaler(relative_position(blocks, blocks[:, -1:, POSITION]))
@@ -267,7 +258,7 @@ def online_decisions(pair: GaussianPhasePair, sensors, block: int, windows
     log_likelihoods (n, 2), deciding_window (n,))`` for its n whole blocks; block k
     decides over the last ``min(k + 1, max(windows))`` blocks, undecided (−1, zeros, 0)
     until the shortest window has filled (k + 1 < min(windows))."""
-    windows = check_windows(windows)
+    windows = check_windows(windows, "block counts")
     sensors = np.asarray(sensors, dtype=float)
     bad = np.flatnonzero(~np.isfinite(sensors).all(axis=-1)) if sensors.ndim == 2 else []
     if len(bad):
@@ -323,7 +314,7 @@ class GaussianPhaseModel:
             raise ValueError(f"a phase pair reads the {N_CHANNELS} sensor channels, these "
                              f"models have {self.pair.n_features} features")
         object.__setattr__(self, "block", check_block(self.block))
-        object.__setattr__(self, "windows", check_windows(self.windows))
+        object.__setattr__(self, "windows", check_windows(self.windows, "block counts"))
         object.__setattr__(self, "sample_period",
                            check_positive(self.sample_period, "sample_period"))
         span = max(self.windows) * self.block * self.sample_period

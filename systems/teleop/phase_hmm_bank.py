@@ -145,6 +145,16 @@ def decide_by_windows(
     return ll[0], int(window[0])
 
 
+def check_windows(windows, unit: str = "integers") -> tuple[int, ...]:
+    """``windows`` (lengths in ``unit``) as a tuple of ints >= 1, not empty (ValueError
+    otherwise)."""
+    values = tuple(windows) if np.iterable(windows) else ()
+    if not values or not all(isinstance(w, (int, np.integer)) and not isinstance(w, bool)
+                             and w >= 1 for w in values):
+        raise ValueError(f"windows must be a sequence of {unit} >= 1, got {windows!r}")
+    return tuple(int(w) for w in values)
+
+
 def choose_window(suffixes: np.ndarray, windows) -> tuple[np.ndarray, np.ndarray]:
     """The windows rule of :func:`decide_by_windows` over a batch of decisions:
     ``suffixes`` (2, E, L), per model and decision the log-likelihood of the last

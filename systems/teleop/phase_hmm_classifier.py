@@ -18,6 +18,7 @@ from intentsim.systems.teleop.phase_hmm_bank import (
     DEFAULT_WINDOWS,
     PhaseHmmBank,
     PhaseState,
+    check_windows,
     teleop_step,
 )
 
@@ -124,13 +125,7 @@ class PhaseHmmClassifier(LeafSystem):
         if not isinstance(bank, PhaseHmmBank):
             raise TypeError(f"bank must be a PhaseHmmBank, got {type(bank).__name__}")
         period, offset = check_timing(period, offset)
-        windows = tuple(windows) if np.iterable(windows) else ()
-        if not windows or not all(
-            isinstance(w, (int, np.integer)) and not isinstance(w, bool) and w >= 1
-            for w in windows
-        ):
-            raise ValueError(f"windows must be a sequence of integers >= 1, got {windows!r}")
-        windows = tuple(int(w) for w in windows)
+        windows = check_windows(windows)
         self._min_symbols = check_integer(
             min(windows) if min_symbols is None else min_symbols, "min_symbols", 1)
         self._bank = bank
