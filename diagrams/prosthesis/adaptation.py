@@ -323,7 +323,7 @@ class HmmAdapter:
                  forgetting: float = 1.0):
         self.population, self.dataset, self.warmup = population, dataset, int(warmup)
         self.settings = hma.MeanAdaptation(prior_strength, forgetting, cap)
-        self.items = np.asarray(dataset.scene.item_positions, dtype=float)
+        self.items = population.items_for(dataset.scene)  # the scene checked once, here
         self.candidate = isinstance(population, CandidateHmmBank)
         self._features, self._frozen = {}, {}
 
@@ -372,12 +372,11 @@ class HmmAdapter:
         them with ``undecided_steps`` = warm-up: :func:`prosthesis_step` on each valid
         frame, the softmax of the scores, their argmax from frame ``warmup`` on (and once a
         frame was valid); no time to arrive (−1)."""
-        items = bank.items_for(self.dataset.scene)
-        state = initial_online_state(bank, len(items))
+        state = initial_online_state(bank, len(self.items))
         probabilities, predicted = [], []
         for k, (z, valid) in enumerate(zip(frames.measured, frames.valid, strict=True)):
             if valid > 0.5:
-                state = prosthesis_step(bank, items, state, z)
+                state = prosthesis_step(bank, self.items, state, z)
             probabilities.append(softmax_log_likelihoods(state.log_likelihoods))
             decided = k >= self.warmup and state.count > 0
             predicted.append(int(np.argmax(state.log_likelihoods)) if decided else -1)
